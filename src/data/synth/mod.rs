@@ -1,0 +1,1 @@
+//! Procedural indoor RGB-D + semantics generator (the project's benchmark).

@@ -1,0 +1,74 @@
+//! The library's error type. Every error names what was wrong and where
+//! (file, line, config key) so that a user can fix the input.
+
+use std::path::PathBuf;
+
+/// Result alias used across the library.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Library error. Bad user data always ends up here, never in a panic.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// An I/O operation on `path` failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A text or binary file could not be parsed; `line` is 1-based when known.
+    #[error("{}{}: {msg}", path.display(), line.map(|l| format!(":{l}")).unwrap_or_default())]
+    Parse {
+        path: PathBuf,
+        line: Option<usize>,
+        msg: String,
+    },
+    /// An image file could not be read, decoded or written.
+    #[error("{}: {msg}", path.display())]
+    Image { path: PathBuf, msg: String },
+    /// A configuration key is missing, malformed or out of range.
+    #[error("config key `{key}`: {msg}")]
+    Config { key: String, msg: String },
+    /// An in-memory value is invalid (NaN/Inf, wrong length, size mismatch, ...).
+    #[error("invalid {what}: {msg}")]
+    Invalid { what: String, msg: String },
+}
+
+impl Error {
+    /// Shorthand for [`Error::Io`].
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+    /// Shorthand for [`Error::Parse`].
+    pub fn parse(path: impl Into<PathBuf>, line: Option<usize>, msg: impl Into<String>) -> Self {
+        Error::Parse {
+            path: path.into(),
+            line,
+            msg: msg.into(),
+        }
+    }
+    /// Shorthand for [`Error::Image`].
+    pub fn image(path: impl Into<PathBuf>, msg: impl Into<String>) -> Self {
+        Error::Image {
+            path: path.into(),
+            msg: msg.into(),
+        }
+    }
+    /// Shorthand for [`Error::Config`].
+    pub fn config(key: impl Into<String>, msg: impl Into<String>) -> Self {
+        Error::Config {
+            key: key.into(),
+            msg: msg.into(),
+        }
+    }
+    /// Shorthand for [`Error::Invalid`].
+    pub fn invalid(what: impl Into<String>, msg: impl Into<String>) -> Self {
+        Error::Invalid {
+            what: what.into(),
+            msg: msg.into(),
+        }
+    }
+}

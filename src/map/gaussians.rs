@@ -1,0 +1,448 @@
+//! Struct-of-arrays Gaussian map (SPEC §2).
+//!
+//! Every parameter group is one flat `Vec<f32>` so that optimisers and
+//! gradients can treat groups uniformly:
+//!
+//! | group            | per Gaussian | meaning                                        |
+//! |------------------|--------------|------------------------------------------------|
+//! | `means`          | 3            | centre in world coordinates, metres            |
+//! | `log_scales`     | 1 or 3       | natural log of the standard deviation, metres  |
+//! | `quats`          | 4            | unnormalised rotation quaternion (w, x, y, z)  |
+//! | `opacity_logits` | 1            | opacity = sigmoid(logit)                       |
+//! | `colors`         | 3            | RGB in [0, 1], used directly (no SH)           |
+//! | `semantics`      | C            | semantic logits; channel k = class id k        |
+
+use crate::geom::{Intrinsics, Pose};
+use crate::img::{Image, LabelMap};
+use crate::{Error, Result};
+
+/// Isotropic (one log-scale per Gaussian, as SplaTAM) or anisotropic (three).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ScaleKind {
+    Isotropic,
+    Anisotropic,
+}
+
+impl ScaleKind {
+    /// Log-scale values per Gaussian (1 or 3).
+    pub fn dim(self) -> usize {
+        match self {
+            ScaleKind::Isotropic => 1,
+            ScaleKind::Anisotropic => 3,
+        }
+    }
+}
+
+/// The Gaussian map. See the module docs for the layout of each group.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GaussianMap {
+    pub scale_kind: ScaleKind,
+    /// Number of semantic channels C (0 allowed).
+    pub num_classes: usize,
+    pub means: Vec<f32>,
+    pub log_scales: Vec<f32>,
+    pub quats: Vec<f32>,
+    pub opacity_logits: Vec<f32>,
+    pub colors: Vec<f32>,
+    pub semantics: Vec<f32>,
+    /// Frame index at which each Gaussian was added.
+    pub added_at: Vec<u32>,
+}
+
+/// Gradients (or any per-parameter quantity, e.g. Adam moments) laid out
+/// exactly like the parameter groups of a [`GaussianMap`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MapGrads {
+    pub means: Vec<f32>,
+    pub log_scales: Vec<f32>,
+    pub quats: Vec<f32>,
+    pub opacity_logits: Vec<f32>,
+    pub colors: Vec<f32>,
+    pub semantics: Vec<f32>,
+}
+
+impl MapGrads {
+    /// Zeros shaped like `map`.
+    pub fn zeros_like(map: &GaussianMap) -> Self {
+        Self {
+            means: vec![0.0; map.means.len()],
+            log_scales: vec![0.0; map.log_scales.len()],
+            quats: vec![0.0; map.quats.len()],
+            opacity_logits: vec![0.0; map.opacity_logits.len()],
+            colors: vec![0.0; map.colors.len()],
+            semantics: vec![0.0; map.semantics.len()],
+        }
+    }
+}
+
+/// Parameters of how new Gaussians are seeded from an RGB-D frame (SPEC §2).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SeedOptions {
+    /// Logit given to the labelled class of a seeded Gaussian (others get 0).
+    pub label_logit: f32,
+    /// Initial opacity logit (0 → opacity 0.5).
+    pub opacity_logit: f32,
+    /// Frame index recorded in `added_at`.
+    pub frame_index: u32,
+}
+
+impl Default for SeedOptions {
+    fn default() -> Self {
+        Self {
+            label_logit: 5.0,
+            opacity_logit: 0.0,
+            frame_index: 0,
+        }
+    }
+}
+
+impl GaussianMap {
+    /// Empty map.
+    pub fn new(scale_kind: ScaleKind, num_classes: usize) -> Self {
+        Self {
+            scale_kind,
+            num_classes,
+            means: Vec::new(),
+            log_scales: Vec::new(),
+            quats: Vec::new(),
+            opacity_logits: Vec::new(),
+            colors: Vec::new(),
+            semantics: Vec::new(),
+            added_at: Vec::new(),
+        }
+    }
+
+    /// Number of Gaussians.
+    pub fn len(&self) -> usize {
+        self.opacity_logits.len()
+    }
+
+    /// True when the map has no Gaussians.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Appends one Gaussian. `log_scale` has `scale_kind.dim()` values and
+    /// `semantics` has `num_classes` values.
+    #[allow(clippy::too_many_arguments)]
+    pub fn push(
+        &mut self,
+        mean: [f32; 3],
+        log_scale: &[f32],
+        quat: [f32; 4],
+        opacity_logit: f32,
+        color: [f32; 3],
+        semantics: &[f32],
+        added_at: u32,
+    ) -> Result<()> {
+        if log_scale.len() != self.scale_kind.dim() {
+            return Err(Error::invalid(
+                "gaussian",
+                format!(
+                    "{} log-scales given, map needs {}",
+                    log_scale.len(),
+                    self.scale_kind.dim()
+                ),
+            ));
+        }
+        if semantics.len() != self.num_classes {
+            return Err(Error::invalid(
+                "gaussian",
+                format!(
+                    "{} semantic logits given, map has C = {}",
+                    semantics.len(),
+                    self.num_classes
+                ),
+            ));
+        }
+        self.means.extend_from_slice(&mean);
+        self.log_scales.extend_from_slice(log_scale);
+        self.quats.extend_from_slice(&quat);
+        self.opacity_logits.push(opacity_logit);
+        self.colors.extend_from_slice(&color);
+        self.semantics.extend_from_slice(semantics);
+        self.added_at.push(added_at);
+        Ok(())
+    }
+
+    /// Centre of Gaussian `i` (world).
+    #[inline]
+    pub fn mean(&self, i: usize) -> [f32; 3] {
+        [
+            self.means[3 * i],
+            self.means[3 * i + 1],
+            self.means[3 * i + 2],
+        ]
+    }
+
+    /// Opacity of Gaussian `i` (sigmoid of its logit).
+    #[inline]
+    pub fn opacity(&self, i: usize) -> f32 {
+        1.0 / (1.0 + (-self.opacity_logits[i]).exp())
+    }
+
+    /// Largest scale (standard deviation, metres) of Gaussian `i`.
+    pub fn max_scale(&self, i: usize) -> f32 {
+        let d = self.scale_kind.dim();
+        self.log_scales[d * i..d * (i + 1)]
+            .iter()
+            .fold(f32::NEG_INFINITY, |a, &b| a.max(b))
+            .exp()
+    }
+
+    /// Checks group lengths and that every value is finite.
+    pub fn validate(&self) -> Result<()> {
+        let n = self.len();
+        let groups: [(&str, &Vec<f32>, usize); 6] = [
+            ("means", &self.means, 3),
+            ("log_scales", &self.log_scales, self.scale_kind.dim()),
+            ("quats", &self.quats, 4),
+            ("opacity_logits", &self.opacity_logits, 1),
+            ("colors", &self.colors, 3),
+            ("semantics", &self.semantics, self.num_classes),
+        ];
+        for (name, v, per) in groups {
+            if v.len() != n * per {
+                return Err(Error::invalid(
+                    "gaussian map",
+                    format!(
+                        "group `{name}` has {} values, expected {n} × {per}",
+                        v.len()
+                    ),
+                ));
+            }
+            if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+                return Err(Error::invalid(
+                    "gaussian map",
+                    format!(
+                        "group `{name}`: non-finite value {} at Gaussian {}",
+                        v[k],
+                        k / per.max(1)
+                    ),
+                ));
+            }
+        }
+        if self.added_at.len() != n {
+            return Err(Error::invalid(
+                "gaussian map",
+                format!(
+                    "`added_at` has {} values, expected {n}",
+                    self.added_at.len()
+                ),
+            ));
+        }
+        for i in 0..n {
+            let q = &self.quats[4 * i..4 * i + 4];
+            if q.iter().map(|v| v * v).sum::<f32>() < 1e-20 {
+                return Err(Error::invalid(
+                    "gaussian map",
+                    format!("Gaussian {i} has a zero quaternion"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Keeps the Gaussians for which `keep[i]` is true, preserving order.
+    pub fn retain(&mut self, keep: &[bool]) {
+        assert_eq!(keep.len(), self.len(), "retain mask length");
+        fn filt(v: &mut Vec<f32>, keep: &[bool], per: usize) {
+            let mut w = 0;
+            for (i, &k) in keep.iter().enumerate() {
+                if k {
+                    v.copy_within(i * per..(i + 1) * per, w * per);
+                    w += 1;
+                }
+            }
+            v.truncate(w * per);
+        }
+        let d = self.scale_kind.dim();
+        let c = self.num_classes;
+        filt(&mut self.means, keep, 3);
+        filt(&mut self.log_scales, keep, d);
+        filt(&mut self.quats, keep, 4);
+        filt(&mut self.opacity_logits, keep, 1);
+        filt(&mut self.colors, keep, 3);
+        filt(&mut self.semantics, keep, c);
+        let mut w = 0;
+        for (i, &k) in keep.iter().enumerate() {
+            if k {
+                self.added_at[w] = self.added_at[i];
+                w += 1;
+            }
+        }
+        self.added_at.truncate(w);
+    }
+
+    /// Appends every Gaussian of `other` (same scale kind and class count).
+    pub fn extend(&mut self, other: &GaussianMap) -> Result<()> {
+        if other.scale_kind != self.scale_kind || other.num_classes != self.num_classes {
+            return Err(Error::invalid(
+                "gaussian map",
+                "extend: scale kind or class count differs",
+            ));
+        }
+        self.means.extend_from_slice(&other.means);
+        self.log_scales.extend_from_slice(&other.log_scales);
+        self.quats.extend_from_slice(&other.quats);
+        self.opacity_logits.extend_from_slice(&other.opacity_logits);
+        self.colors.extend_from_slice(&other.colors);
+        self.semantics.extend_from_slice(&other.semantics);
+        self.added_at.extend_from_slice(&other.added_at);
+        Ok(())
+    }
+
+    /// Seeds Gaussians from an RGB-D frame the way SplaTAM does (SPEC §2):
+    /// one Gaussian per pixel with `depth > 0` and `mask` set (row-major,
+    /// `None` = all pixels), visiting every `stride`-th pixel in x and y.
+    /// Each goes at the back-projected point (world frame via `pose_cw⁻¹`),
+    /// with log-scale `ln(D / ((fx + fy) / 2))`, identity rotation, the pixel's
+    /// colour, and logits `label_logit` on the labelled class (zeros when
+    /// unlabelled). Returns how many were added.
+    #[allow(clippy::too_many_arguments)]
+    pub fn seed_from_rgbd(
+        &mut self,
+        color: &Image,
+        depth: &Image,
+        labels: Option<&LabelMap>,
+        intr: &Intrinsics,
+        pose_cw: &Pose,
+        mask: Option<&[bool]>,
+        stride: usize,
+        opts: &SeedOptions,
+    ) -> Result<usize> {
+        let (w, h) = (intr.width, intr.height);
+        color.check_shape("colour", w, h, 3)?;
+        depth.check_shape("depth", w, h, 1)?;
+        if let Some(l) = labels {
+            if l.width != w || l.height != h {
+                return Err(Error::invalid(
+                    "labels",
+                    format!("{}x{} vs image {w}x{h}", l.width, l.height),
+                ));
+            }
+        }
+        if let Some(m) = mask {
+            if m.len() != w * h {
+                return Err(Error::invalid(
+                    "seed mask",
+                    format!("{} values for {w}x{h}", m.len()),
+                ));
+            }
+        }
+        let stride = stride.max(1);
+        let pose_wc = pose_cw.inverse();
+        let r = pose_wc.rotation_f32();
+        let t = pose_wc.translation_f32();
+        let f = 0.5 * (intr.fx + intr.fy);
+        let d = self.scale_kind.dim();
+        let c = self.num_classes;
+        let mut sem = vec![0.0f32; c];
+        let mut added = 0;
+        for y in (0..h).step_by(stride) {
+            for x in (0..w).step_by(stride) {
+                let p = y * w + x;
+                let z = depth.data[p];
+                if z <= 0.0 || !z.is_finite() || mask.is_some_and(|m| !m[p]) {
+                    continue;
+                }
+                let pc = intr.backproject(x as f32, y as f32, z);
+                let pw = r * pc + t;
+                let ls = (z / f).ln();
+                let rgb = [color.get(0, x, y), color.get(1, x, y), color.get(2, x, y)];
+                sem.iter_mut().for_each(|v| *v = 0.0);
+                if let Some(l) = labels {
+                    let k = l.data[p] as usize;
+                    if k > 0 && k < c {
+                        sem[k] = opts.label_logit;
+                    }
+                }
+                self.push(
+                    pw.to_array(),
+                    &[ls; 3][..d],
+                    [1.0, 0.0, 0.0, 0.0],
+                    opts.opacity_logit,
+                    rgb,
+                    &sem,
+                    opts.frame_index,
+                )?;
+                added += 1;
+            }
+        }
+        Ok(added)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn push_retain_validate() {
+        let mut m = GaussianMap::new(ScaleKind::Isotropic, 2);
+        for i in 0..4 {
+            m.push(
+                [i as f32, 0.0, 1.0],
+                &[-3.0],
+                [1.0, 0.0, 0.0, 0.0],
+                0.0,
+                [0.5; 3],
+                &[0.0, 1.0],
+                i,
+            )
+            .unwrap();
+        }
+        assert!(
+            m.push(
+                [0.0; 3],
+                &[-3.0, 1.0, 1.0],
+                [1.0, 0.0, 0.0, 0.0],
+                0.0,
+                [0.5; 3],
+                &[0.0, 1.0],
+                0
+            )
+            .is_err()
+        );
+        m.validate().unwrap();
+        m.retain(&[true, false, true, false]);
+        assert_eq!(m.len(), 2);
+        assert_eq!(m.mean(1), [2.0, 0.0, 1.0]);
+        assert_eq!(m.added_at, vec![0, 2]);
+        m.means[0] = f32::NAN;
+        assert!(m.validate().is_err());
+    }
+
+    #[test]
+    fn seeding_backprojects_valid_pixels() {
+        let k = Intrinsics::new(10.0, 10.0, 1.5, 1.5, 4, 4).unwrap();
+        let color = Image::filled(4, 4, 3, 0.25);
+        let mut depth = Image::filled(4, 4, 1, 2.0);
+        depth.data[0] = 0.0;
+        let mut labels = LabelMap::zeros(4, 4);
+        labels.data[5] = 2;
+        let mut m = GaussianMap::new(ScaleKind::Isotropic, 3);
+        let n = m
+            .seed_from_rgbd(
+                &color,
+                &depth,
+                Some(&labels),
+                &k,
+                &Pose::IDENTITY,
+                None,
+                1,
+                &SeedOptions::default(),
+            )
+            .unwrap();
+        assert_eq!(n, 15);
+        // Pixel (1, 1) is Gaussian 4 (pixel 0 skipped).
+        let g = 4;
+        assert_eq!(
+            m.mean(g),
+            [(1.0 - 1.5) * 2.0 / 10.0, (1.0 - 1.5) * 2.0 / 10.0, 2.0]
+        );
+        assert_eq!(&m.semantics[3 * g..3 * g + 3], &[0.0, 0.0, 5.0]);
+        assert!((m.log_scales[g] - (0.2f32).ln()).abs() < 1e-6);
+    }
+}

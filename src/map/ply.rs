@@ -1,0 +1,1 @@
+//! 3DGS binary PLY map files (SPEC §7).

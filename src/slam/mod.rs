@@ -1,0 +1,1 @@
+//! The online SLAM system: tracking, mapping, densification, semantic fusion.
