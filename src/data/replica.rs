@@ -108,12 +108,15 @@ pub fn open(cfg: &DatasetConfig) -> Result<Sequence> {
     }
     let colors = numbered(&results, "frame", &["jpg", "jpeg", "png"])?;
     let n = colors.len();
-    // Frames 0..n without gaps: a gap is a missing file, not a shorter sequence.
+    // Frames 0..n without gaps: a gap is a missing file, not a shorter
+    // sequence; a depth image without colour is data that would be skipped.
     for (k, (&i, _)) in colors.iter().enumerate() {
         if i != k {
             return Err(Error::image(
                 results.join(format!("frame{k:06}.jpg")),
-                format!("file not found (frames must be numbered 0..{n} without gaps)"),
+                format!(
+                    "file not found (nor .png): frame numbers must run from 0 without gaps, and frame{i:06} exists"
+                ),
             ));
         }
     }
@@ -122,6 +125,13 @@ pub fn open(cfg: &DatasetConfig) -> Result<Sequence> {
         if !depth_path(i).exists() {
             return Err(Error::image(depth_path(i), "file not found"));
         }
+    }
+    let depths = numbered(&results, "depth", &["png"])?;
+    if let Some((_, extra)) = depths.range(n..).next() {
+        return Err(Error::image(
+            extra,
+            format!("depth image without a colour frame (there are {n} colour frames)"),
+        ));
     }
     let traj_path = root.join("traj.txt");
     let rows = matrices_per_line(&read_text(&traj_path)?, &traj_path)?;

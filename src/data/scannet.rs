@@ -21,7 +21,8 @@ use crate::Result;
 use crate::geom::{Intrinsics, Pose};
 use std::path::{Path, PathBuf};
 
-/// SPEC §6 intrinsics at the 1296x968 colour resolution.
+/// SPEC §6 intrinsics at the 1296x968 colour resolution (digits as published).
+#[allow(clippy::excessive_precision)]
 const DEFAULT_K: (f32, f32, f32, f32, usize, usize) =
     (1169.621094, 1167.105103, 646.295044, 489.927032, 1296, 968);
 const DEFAULT_DEPTH_SCALE: f64 = 1000.0;
@@ -95,6 +96,25 @@ pub fn open(cfg: &DatasetConfig) -> Result<Sequence> {
                 w[1].1.display()
             ),
         ));
+    }
+    // A depth image without colour would be data silently skipped.
+    for entry in std::fs::read_dir(&ddir).map_err(|e| Error::io(&ddir, e))? {
+        let p = entry.map_err(|e| Error::io(&ddir, e))?.path();
+        let id = p
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .and_then(|s| s.parse::<usize>().ok());
+        if let Some(id) = id {
+            if ids.binary_search_by_key(&id, |e| e.0).is_err() {
+                return Err(Error::image(
+                    &p,
+                    format!(
+                        "depth image without a colour image {}",
+                        cdir.join(format!("{id}.jpg")).display()
+                    ),
+                ));
+            }
+        }
     }
     let total = ids.len();
     let (sel, range) = select(total, cfg)?;
