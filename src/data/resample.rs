@@ -6,6 +6,7 @@
 //! interpolated id is a different class).
 
 use crate::img::{Image, LabelMap};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Colour resampling filter.
@@ -79,18 +80,25 @@ pub fn resize_color(img: &Image, width: usize, height: usize, filter: ResizeFilt
     for c in 0..img.channels {
         let src = img.plane(c);
         // Horizontal pass into `tmp` (src height x dst width), then vertical.
-        for y in 0..img.height {
+        // Rows are independent, so rayon over rows cannot change any value.
+        tmp.par_chunks_mut(width).enumerate().for_each(|(y, t)| {
             let row = &src[y * img.width..(y + 1) * img.width];
-            for (x, taps) in wx.iter().enumerate() {
-                tmp[y * width + x] = taps.iter().map(|&(i, w)| row[i] * w).sum();
+            for (tx, taps) in t.iter_mut().zip(&wx) {
+                *tx = taps.iter().map(|&(i, w)| row[i] * w).sum();
             }
-        }
-        let dst = out.plane_mut(c);
-        for (y, taps) in wy.iter().enumerate() {
-            for x in 0..width {
-                dst[y * width + x] = taps.iter().map(|&(i, w)| tmp[i * width + x] * w).sum();
-            }
-        }
+        });
+        let tmp = &tmp;
+        out.plane_mut(c)
+            .par_chunks_mut(width)
+            .zip(&wy)
+            .for_each(|(d, taps)| {
+                for &(i, w) in taps {
+                    let t = &tmp[i * width..(i + 1) * width];
+                    for (dv, &tv) in d.iter_mut().zip(t) {
+                        *dv += tv * w;
+                    }
+                }
+            });
     }
     out
 }

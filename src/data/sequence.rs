@@ -228,7 +228,13 @@ impl Dataset for Sequence {
             )
         })?;
         let (w, h) = (self.native.width, self.native.height);
-        let depth = io::read_depth_png(&f.depth, self.depth_scale)?;
+        // Decoding dominates; the two files are independent, so decode them
+        // concurrently (no shared state, same result on any thread count).
+        let (depth, color) = rayon::join(
+            || io::read_depth_png(&f.depth, self.depth_scale),
+            || io::read_color(&f.color),
+        );
+        let depth = depth?;
         if (depth.width, depth.height) != (w, h) {
             return Err(Error::image(
                 &f.depth,
@@ -239,7 +245,7 @@ impl Dataset for Sequence {
             ));
         }
         check_depth(&depth, &f.depth)?;
-        let color = io::read_color(&f.color)?;
+        let color = color?;
         let color = if (color.width, color.height) == (w, h) {
             color
         } else if (color.width, color.height) == self.color_size {
