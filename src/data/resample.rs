@@ -189,4 +189,31 @@ mod tests {
         let mean = |i: &Image| i.data.iter().map(|&v| v as f64).sum::<f64>() / i.data.len() as f64;
         assert!((mean(&img) - mean(&r)).abs() < 1e-3);
     }
+
+    #[test]
+    fn same_bits_for_any_thread_count() {
+        let mut img = Image::zeros(131, 77, 3);
+        for (i, v) in img.data.iter_mut().enumerate() {
+            *v = ((i * 7919) % 1000) as f32 / 999.0;
+        }
+        let run = |n: usize, f: ResizeFilter| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap()
+                .install(|| resize_color(&img, 50, 29, f))
+        };
+        for f in [ResizeFilter::Bilinear, ResizeFilter::Area] {
+            let a = run(1, f);
+            for n in [2, 3, 7] {
+                let b = run(n, f);
+                assert!(
+                    a.data
+                        .iter()
+                        .zip(&b.data)
+                        .all(|(x, y)| x.to_bits() == y.to_bits())
+                );
+            }
+        }
+    }
 }
