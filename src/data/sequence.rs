@@ -134,7 +134,7 @@ impl Sequence {
         );
         if self.color_size != (k.width, k.height) {
             s += &format!(
-                "\n  colour stored at {}x{}, resized ({:?}) to the depth size",
+                "\n  colour stored at {}x{} (intrinsics above scaled from it), resized ({:?}) to the depth size",
                 self.color_size.0, self.color_size.1, self.filter
             );
         }
