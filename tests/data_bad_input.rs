@@ -448,3 +448,29 @@ fn depth_without_colour() {
         "{e}"
     );
 }
+
+#[test]
+fn camera_defaults_need_their_image_size() {
+    // TUM: the preset is inferred from `freiburgN` in the path, and needs 640x480.
+    let d = copy_fixture("tum", "rgbd_dataset_freiburg2_desk");
+    let mut c = tum(&d);
+    c.intrinsics = None;
+    let e = open_err(&c);
+    assert!(
+        e.contains("dataset.intrinsics") && e.contains("640x480"),
+        "{e}"
+    );
+    // TUM without groundtruth.txt: frames kept, none with a GT pose.
+    std::fs::remove_file(d.join("groundtruth.txt")).unwrap();
+    let (ds, summary) = open_quiet(&tum(&d)).unwrap();
+    assert!(summary.contains("no groundtruth.txt"), "{summary}");
+    assert!((0..ds.len()).all(|i| ds.frame(i).unwrap().gt_pose_wc.is_none()));
+    // ScanNet without intrinsic_color.txt falls back to SPEC values at 1296x968 only.
+    let d = copy_fixture("scannet", "nointrinsic");
+    std::fs::remove_file(d.join("intrinsic/intrinsic_color.txt")).unwrap();
+    let e = open_err(&scannet(&d));
+    assert!(
+        e.contains("dataset.intrinsics") && e.contains("96x72"),
+        "{e}"
+    );
+}
