@@ -73,6 +73,9 @@ pub fn resize_color(img: &Image, width: usize, height: usize, filter: ResizeFilt
     if img.width == width && img.height == height {
         return img.clone();
     }
+    if img.width == 0 || img.height == 0 {
+        return Image::zeros(width, height, img.channels);
+    }
     let wx = axis_weights(img.width, width, filter);
     let wy = axis_weights(img.height, height, filter);
     let mut out = Image::zeros(width, height, img.channels);

@@ -86,9 +86,15 @@ pub fn image_size(path: &Path) -> Result<(usize, usize)> {
     if !path.exists() {
         return Err(Error::image(path, "file not found"));
     }
-    image::image_dimensions(path)
-        .map(|(w, h)| (w as usize, h as usize))
-        .map_err(|e| Error::image(path, format!("cannot read image header: {e}")))
+    // Guess the format from the content, as `io` does when decoding, so a
+    // mislabelled extension behaves the same at open and in `frame(i)`.
+    let (w, h) = image::ImageReader::open(path)
+        .map_err(|e| Error::io(path, e))?
+        .with_guessed_format()
+        .map_err(|e| Error::io(path, e))?
+        .into_dimensions()
+        .map_err(|e| Error::image(path, format!("cannot read image header: {e}")))?;
+    Ok((w as usize, h as usize))
 }
 
 /// Native and output intrinsics from intrinsics given at the colour size.
