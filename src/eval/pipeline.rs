@@ -1,0 +1,303 @@
+//! The evaluation pipeline: a dataset, an estimated trajectory and (optionally)
+//! a renders folder in, a [`Metrics`] record out.
+//!
+//! Renders folder layout (project-wide, written by the SLAM `run`), `%06d` =
+//! dataset frame index, one set per eval frame ([`super::is_eval_frame`]):
+//! `color_%06d.png` (RGB), `depth_%06d.exr` (metres), `sem_%06d.png` (16-bit
+//! class ids = argmax), `uncert_%06d.exr` (uncertainty, higher = less certain;
+//! optional: used when present for the first eval frame, then required for all).
+
+use super::auroc::{AurocAccumulator, error_detection_auroc};
+use super::boundary::{BoundaryF1Accumulator, DEFAULT_TOLERANCE_PX, frame_boundary_f1};
+use super::image::{MS_SSIM_MIN_SIDE, depth_l1, ms_ssim, psnr, psnr_splatam_compat, ssim};
+use super::report::{FrameImageMetrics, Metrics, RenderMetrics, SemanticMetrics, TrajectoryMetrics};
+use super::semantic::{Confusion, MiouAccumulator, depth_inconsistent_mask};
+use super::trajectory::{associate_pairs, ate, rpe};
+use crate::data::Dataset;
+use crate::geom::Pose;
+use crate::geom::tum::Stamped;
+use crate::img::{Image, LabelMap};
+use crate::{Error, Result, io};
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// Evaluation settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EvalOptions {
+    /// Timestamp association tolerance, seconds (default 0.02).
+    pub max_dt_s: f64,
+    /// Boundary F1 tolerance θ, pixels (default 3).
+    pub boundary_tolerance_px: f64,
+    /// Depth-inconsistent threshold on `|rendered − sensor|`, metres (default 0.05).
+    pub depth_threshold_m: f64,
+}
+
+impl EvalOptions {
+    /// Errors naming the option when a value is not finite and ≥ 0.
+    pub fn validate(&self) -> Result<()> {
+        for (key, v) in [
+            ("max_dt", self.max_dt_s),
+            ("boundary_tolerance", self.boundary_tolerance_px),
+            ("depth_threshold", self.depth_threshold_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::config(key, format!("{v} is not a finite value ≥ 0")));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        Self {
+            max_dt_s: 0.02,
+            boundary_tolerance_px: DEFAULT_TOLERANCE_PX,
+            depth_threshold_m: 0.05,
+        }
+    }
+}
+
+/// The render files of one frame.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RenderPaths {
+    pub color: PathBuf,
+    pub depth: PathBuf,
+    pub sem: PathBuf,
+    pub uncert: PathBuf,
+}
+
+impl RenderPaths {
+    /// Paths of frame `t`'s renders inside `dir`.
+    pub fn new(dir: &Path, t: usize) -> Self {
+        Self {
+            color: dir.join(format!("color_{t:06}.png")),
+            depth: dir.join(format!("depth_{t:06}.exr")),
+            sem: dir.join(format!("sem_{t:06}.png")),
+            uncert: dir.join(format!("uncert_{t:06}.exr")),
+        }
+    }
+}
+
+/// What one eval frame contributes to the semantic metrics.
+struct FrameSemantic {
+    confusion: Confusion,
+    inconsistent: Confusion,
+    boundary: Option<f64>,
+    auroc: Option<super::auroc::Auroc>,
+}
+
+#[derive(Default)]
+struct FrameResult {
+    timestamp: f64,
+    gt: Option<Pose>,
+    image: Option<FrameImageMetrics>,
+    semantic: Option<FrameSemantic>,
+}
+
+/// Reads a render and checks its shape; `finite` also rejects NaN/Inf
+/// (uncertainty maps may hold NaN: AUROC drops and counts those).
+fn read_checked(
+    path: &Path,
+    reader: fn(&Path) -> Result<Image>,
+    (w, h, c): (usize, usize, usize),
+    finite: bool,
+) -> Result<Image> {
+    let img = reader(path)?;
+    if img.width != w || img.height != h || img.channels != c {
+        return Err(Error::image(
+            path,
+            format!(
+                "is {}x{}x{}, the dataset frame is {w}x{h}x{c}",
+                img.width, img.height, img.channels
+            ),
+        ));
+    }
+    if finite {
+        img.check_finite(&path.display().to_string())?;
+    }
+    Ok(img)
+}
+
+fn eval_frame(
+    ds: &dyn Dataset,
+    i: usize,
+    renders: Option<&Path>,
+    use_uncert: bool,
+    opts: &EvalOptions,
+) -> Result<FrameResult> {
+    let f = ds.frame(i)?;
+    let mut out = FrameResult {
+        timestamp: f.timestamp,
+        gt: f.gt_pose_wc,
+        ..Default::default()
+    };
+    let Some(dir) = renders.filter(|_| super::is_eval_frame(i)) else {
+        return Ok(out);
+    };
+    let p = RenderPaths::new(dir, i);
+    let (w, h) = (f.color.width, f.color.height);
+    let color = read_checked(&p.color, io::read_color, (w, h, 3), true)?;
+    let depth = read_checked(&p.depth, io::read_exr, (w, h, 1), true)?;
+    let ms = if w.min(h) >= MS_SSIM_MIN_SIDE {
+        Some(ms_ssim(&color, &f.color)?)
+    } else {
+        None
+    };
+    out.image = Some(FrameImageMetrics {
+        frame: i,
+        psnr: psnr(&color, &f.color)?,
+        psnr_splatam_compat: psnr_splatam_compat(&color, &f.color, &f.depth)?,
+        ssim: ssim(&color, &f.color)?,
+        ms_ssim: ms,
+        depth_l1_cm: depth_l1(&depth, &f.depth)?.cm,
+    });
+    if let Some(gt) = f.eval_labels.as_ref().or(f.labels.as_ref()) {
+        let pred = io::read_labels_png(&p.sem)?;
+        check_labels(&p.sem, &pred, gt)?;
+        let mask = depth_inconsistent_mask(&depth, &f.depth, opts.depth_threshold_m)?;
+        let auroc = if use_uncert {
+            let u = read_checked(&p.uncert, io::read_exr, (w, h, 1), false)?;
+            Some(error_detection_auroc(gt, &pred, &u)?)
+        } else {
+            None
+        };
+        out.semantic = Some(FrameSemantic {
+            confusion: Confusion::from_maps(gt, &pred, None)?,
+            inconsistent: Confusion::from_maps(gt, &pred, Some(&mask))?,
+            boundary: frame_boundary_f1(gt, &pred, opts.boundary_tolerance_px)?,
+            auroc,
+        });
+    }
+    Ok(out)
+}
+
+fn check_labels(path: &Path, pred: &LabelMap, gt: &LabelMap) -> Result<()> {
+    if pred.width != gt.width || pred.height != gt.height {
+        return Err(Error::image(
+            path,
+            format!(
+                "is {}x{}, the GT labels are {}x{}",
+                pred.width, pred.height, gt.width, gt.height
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Evaluates `est` (camera-to-world, one pose per dataset frame, stamped
+/// with the frames' timestamps) and, with `renders`, the rendered images of
+/// every eval frame. `est_name` names the trajectory in error messages.
+/// Frames are loaded in parallel; results are combined in frame order.
+pub fn evaluate(
+    ds: &dyn Dataset,
+    est: &[Stamped],
+    est_name: &str,
+    renders: Option<&Path>,
+    opts: &EvalOptions,
+) -> Result<Metrics> {
+    opts.validate()?;
+    let n = ds.len();
+    if n == 0 {
+        return Err(Error::invalid(ds.name(), "dataset has no frames"));
+    }
+    if est.len() != n {
+        return Err(Error::invalid(
+            est_name,
+            format!(
+                "{} poses, but dataset `{}` has {n} frames (one pose per frame expected)",
+                est.len(),
+                ds.name()
+            ),
+        ));
+    }
+    if let Some(dir) = renders {
+        if !dir.is_dir() {
+            return Err(Error::image(dir, "renders folder not found"));
+        }
+    }
+    let use_uncert = renders.is_some_and(|d| RenderPaths::new(d, 0).uncert.exists());
+    let frames: Vec<FrameResult> = (0..n)
+        .into_par_iter()
+        .map(|i| eval_frame(ds, i, renders, use_uncert, opts))
+        .collect::<Result<_>>()?;
+
+    let mut metrics = Metrics {
+        dataset: ds.name(),
+        frames: n,
+        ..Default::default()
+    };
+
+    // Trajectory over frames with a GT pose.
+    let gt: Vec<Stamped> = frames
+        .iter()
+        .filter_map(|f| f.gt.map(|pose| Stamped { timestamp: f.timestamp, pose }))
+        .collect();
+    if !gt.is_empty() {
+        let pairs = associate_pairs(&gt, est, opts.max_dt_s, est_name)?;
+        let g: Vec<Pose> = pairs.iter().map(|&(i, _)| gt[i].pose).collect();
+        let e: Vec<Pose> = pairs.iter().map(|&(_, j)| est[j].pose).collect();
+        metrics.trajectory = Some(TrajectoryMetrics {
+            ate: ate(&g, &e)?,
+            rpe: if g.len() >= 2 { Some(rpe(&g, &e)?) } else { None },
+            poses_evaluated: g.len(),
+            frames_without_gt: n - gt.len(),
+            max_dt_s: opts.max_dt_s,
+        });
+    }
+
+    let per_frame: Vec<FrameImageMetrics> = frames.iter().filter_map(|f| f.image.clone()).collect();
+    if !per_frame.is_empty() {
+        let k = per_frame.len() as f64;
+        let mean = |g: fn(&FrameImageMetrics) -> f64| per_frame.iter().map(g).sum::<f64>() / k;
+        let ms: Option<Vec<f64>> = per_frame.iter().map(|f| f.ms_ssim).collect();
+        metrics.rendering = Some(RenderMetrics {
+            eval_frames: per_frame.len(),
+            psnr: mean(|f| f.psnr),
+            psnr_splatam_compat: mean(|f| f.psnr_splatam_compat),
+            ssim: mean(|f| f.ssim),
+            ms_ssim: ms.map(|v| v.iter().sum::<f64>() / k),
+            depth_l1_cm: mean(|f| f.depth_l1_cm),
+            per_frame,
+        });
+    }
+
+    let sem: Vec<&FrameSemantic> = frames.iter().filter_map(|f| f.semantic.as_ref()).collect();
+    if !sem.is_empty() {
+        let (mut all, mut inc) = (MiouAccumulator::new(), MiouAccumulator::new());
+        let mut bf = BoundaryF1Accumulator::new(opts.boundary_tolerance_px);
+        let mut au = AurocAccumulator::new();
+        for s in &sem {
+            all.add(&s.confusion);
+            inc.add(&s.inconsistent);
+            bf.add(s.boundary);
+            if let Some(a) = &s.auroc {
+                au.add(a);
+            }
+        }
+        metrics.semantic = Some(SemanticMetrics {
+            miou: all.result(),
+            depth_inconsistent_miou: inc.result(),
+            depth_threshold_m: opts.depth_threshold_m,
+            boundary_f1: bf.result(),
+            error_auroc: use_uncert.then(|| au.result()),
+        });
+    }
+    Ok(metrics)
+}
+
+/// Reads the `[dataset]` section of a TOML config file (other sections are
+/// ignored, so a full SLAM config works). Relative dataset paths are used as
+/// written (relative to the working directory).
+pub fn read_dataset_section(path: &Path) -> Result<crate::data::DatasetConfig> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let table: toml::Table = toml::from_str(&text)
+        .map_err(|e| Error::parse(path, None, format!("invalid TOML: {e}")))?;
+    let section = table
+        .get("dataset")
+        .ok_or_else(|| Error::parse(path, None, "missing [dataset] section"))?;
+    section
+        .clone()
+        .try_into()
+        .map_err(|e| Error::parse(path, None, format!("[dataset]: {e}")))
+}

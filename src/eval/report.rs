@@ -1,0 +1,184 @@
+//! The serialisable metrics record (`metrics.json`) and its plain-text table.
+//! Non-finite values (NaN = undefined, +∞ = PSNR of identical images) are
+//! written as JSON `null` by serde_json and printed as `n/a` / `inf`.
+
+use super::auroc::AurocSummary;
+use super::boundary::BoundaryF1;
+use super::semantic::{MiouProtocol, MiouResult};
+use super::timing::TimingSummary;
+use super::trajectory::{Ate, Rpe};
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::fmt::Write;
+use std::path::Path;
+
+/// Everything `vcs-slam eval` (or the SLAM run) measured.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    /// Dataset name.
+    pub dataset: String,
+    /// Frames in the dataset (after start/stride).
+    pub frames: usize,
+    pub trajectory: Option<TrajectoryMetrics>,
+    pub rendering: Option<RenderMetrics>,
+    pub semantic: Option<SemanticMetrics>,
+    pub timing: Option<TimingSummary>,
+}
+
+/// Trajectory metrics over the frames with a GT pose.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrajectoryMetrics {
+    pub ate: Ate,
+    /// `None` with fewer than 2 evaluated poses.
+    pub rpe: Option<Rpe>,
+    pub poses_evaluated: usize,
+    /// Frames whose GT pose is unknown (e.g. ScanNet `-inf`); not evaluated.
+    pub frames_without_gt: usize,
+    /// Association tolerance, seconds.
+    pub max_dt_s: f64,
+}
+
+/// Per-frame image metrics.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FrameImageMetrics {
+    pub frame: usize,
+    pub psnr: f64,
+    pub psnr_splatam_compat: f64,
+    pub ssim: f64,
+    pub ms_ssim: Option<f64>,
+    pub depth_l1_cm: f64,
+}
+
+/// Means over eval frames of the per-frame image metrics.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RenderMetrics {
+    pub eval_frames: usize,
+    /// dB.
+    pub psnr: f64,
+    /// SplaTAM's masked per-channel PSNR (compat), dB.
+    pub psnr_splatam_compat: f64,
+    /// 3DGS-form SSIM.
+    pub ssim: f64,
+    /// MS-SSIM (SplaTAM's "SSIM"); `None` when the images are smaller than
+    /// `image::MS_SSIM_MIN_SIDE` on a side.
+    pub ms_ssim: Option<f64>,
+    /// cm, over valid sensor depth.
+    pub depth_l1_cm: f64,
+    pub per_frame: Vec<FrameImageMetrics>,
+}
+
+/// Semantic metrics over eval frames.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SemanticMetrics {
+    pub miou: MiouResult,
+    /// mIoU restricted to pixels with `|rendered − sensor depth| > depth_threshold_m`.
+    pub depth_inconsistent_miou: MiouResult,
+    pub depth_threshold_m: f64,
+    pub boundary_f1: BoundaryF1,
+    /// `None` without uncertainty maps.
+    pub error_auroc: Option<AurocSummary>,
+}
+
+impl Metrics {
+    /// Writes pretty JSON to `path`.
+    pub fn write_json(&self, path: &Path) -> Result<()> {
+        let s = serde_json::to_string_pretty(self)
+            .map_err(|e| Error::invalid("metrics", format!("cannot serialise: {e}")))?;
+        if let Some(p) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(p).map_err(|e| Error::io(p, e))?;
+        }
+        std::fs::write(path, s + "\n").map_err(|e| Error::io(path, e))
+    }
+
+    /// A two-column plain-text table of the headline numbers.
+    pub fn table(&self) -> String {
+        let mut rows: Vec<(String, String)> = vec![
+            ("dataset".into(), self.dataset.clone()),
+            ("frames".into(), self.frames.to_string()),
+        ];
+        let mut row = |k: &str, v: String| rows.push((k.to_string(), v));
+        if let Some(t) = &self.trajectory {
+            row("ATE RMSE [cm]", num(t.ate.cm.rmse, 3));
+            row("ATE mean / median / max [cm]", format!(
+                "{} / {} / {}",
+                num(t.ate.cm.mean, 3),
+                num(t.ate.cm.median, 3),
+                num(t.ate.cm.max, 3)
+            ));
+            row("ATE SplaTAM-compat [cm]", num(t.ate.splatam_compat_cm, 3));
+            if let Some(r) = &t.rpe {
+                row("RPE trans RMSE / mean [cm]", format!(
+                    "{} / {}",
+                    num(r.translation_cm.rmse, 3),
+                    num(r.translation_cm.mean, 3)
+                ));
+                row("RPE rot RMSE / mean [deg]", format!(
+                    "{} / {}",
+                    num(r.rotation_deg.rmse, 3),
+                    num(r.rotation_deg.mean, 3)
+                ));
+            }
+            row("poses evaluated (no GT)", format!(
+                "{} ({})",
+                t.poses_evaluated, t.frames_without_gt
+            ));
+        }
+        if let Some(r) = &self.rendering {
+            row("eval frames", r.eval_frames.to_string());
+            row("PSNR [dB]", num(r.psnr, 2));
+            row("PSNR SplaTAM-compat [dB]", num(r.psnr_splatam_compat, 2));
+            row("SSIM", num(r.ssim, 4));
+            row("MS-SSIM", r.ms_ssim.map_or("n/a (image too small)".into(), |v| num(v, 4)));
+            row("Depth L1 [cm]", num(r.depth_l1_cm, 3));
+        }
+        if let Some(s) = &self.semantic {
+            for p in MiouProtocol::ALL {
+                row(&format!("mIoU {p} [%]"), num(100.0 * s.miou.get(p), 2));
+            }
+            for p in MiouProtocol::ALL {
+                row(
+                    &format!("depth-inconsistent mIoU {p} [%] (>{} m)", s.depth_threshold_m),
+                    num(100.0 * s.depth_inconsistent_miou.get(p), 2),
+                );
+            }
+            row(
+                &format!("boundary F1 [%] (θ = {} px)", s.boundary_f1.tolerance_px),
+                num(100.0 * s.boundary_f1.f1, 2),
+            );
+            if let Some(a) = &s.error_auroc {
+                row("error AUROC (frames)", format!(
+                    "{} ({}, {} undefined)",
+                    num(a.mean_auroc, 4),
+                    a.frames,
+                    a.frames_undefined
+                ));
+            }
+        }
+        if let Some(t) = &self.timing {
+            row("tracking / mapping / SLAM FPS", format!(
+                "{} / {} / {}",
+                num(t.tracking_fps, 2),
+                num(t.mapping_fps, 2),
+                num(t.slam_fps, 2)
+            ));
+        }
+        let w = rows.iter().map(|r| r.0.chars().count()).max().unwrap_or(0);
+        let mut out = String::new();
+        for (k, v) in rows {
+            let pad = w - k.chars().count();
+            let _ = writeln!(out, "{k}{}  {v}", " ".repeat(pad));
+        }
+        out
+    }
+}
+
+/// Fixed-decimals formatting; `n/a` for NaN, `inf` for +∞.
+fn num(v: f64, decimals: usize) -> String {
+    if v.is_nan() {
+        "n/a".into()
+    } else if v.is_infinite() {
+        if v > 0.0 { "inf".into() } else { "-inf".into() }
+    } else {
+        format!("{v:.decimals$}")
+    }
+}
