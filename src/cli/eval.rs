@@ -43,12 +43,9 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     let name = args.traj.display().to_string();
     let metrics = eval::evaluate(ds.as_ref(), &est, &name, args.renders.as_deref(), &opts)?;
     print!("{}", metrics.table());
-    let out = args.out.unwrap_or_else(|| {
-        args.traj
-            .parent()
-            .map(PathBuf::from)
-            .unwrap_or_default()
-    });
+    let out = args
+        .out
+        .unwrap_or_else(|| args.traj.parent().map(PathBuf::from).unwrap_or_default());
     let path = out.join("metrics.json");
     metrics.write_json(&path)?;
     println!("wrote {}", path.display());

@@ -69,11 +69,7 @@ pub fn auroc(scores: &[f32], positive: &[bool]) -> Result<Auroc> {
 
 /// AUROC of one frame: samples are the pixels with GT label ≠ 0, positives
 /// those whose predicted class differs from GT, scores the uncertainty map.
-pub fn error_detection_auroc(
-    gt: &LabelMap,
-    pred: &LabelMap,
-    uncertainty: &Image,
-) -> Result<Auroc> {
+pub fn error_detection_auroc(gt: &LabelMap, pred: &LabelMap, uncertainty: &Image) -> Result<Auroc> {
     if gt.width != pred.width || gt.height != pred.height {
         return Err(Error::invalid(
             "label maps",

@@ -141,7 +141,9 @@ pub fn frame_boundary_f1(gt: &LabelMap, pred: &LabelMap, tolerance_px: f64) -> R
     if c.is_empty() {
         return Ok(None);
     }
-    Ok(Some(c.values().map(ClassCounts::f1).sum::<f64>() / c.len() as f64))
+    Ok(Some(
+        c.values().map(ClassCounts::f1).sum::<f64>() / c.len() as f64,
+    ))
 }
 
 /// Boundary F1 over a sequence.

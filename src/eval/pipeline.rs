@@ -10,7 +10,9 @@
 use super::auroc::{AurocAccumulator, error_detection_auroc};
 use super::boundary::{BoundaryF1Accumulator, DEFAULT_TOLERANCE_PX, frame_boundary_f1};
 use super::image::{MS_SSIM_MIN_SIDE, depth_l1, ms_ssim, psnr, psnr_splatam_compat, ssim};
-use super::report::{FrameImageMetrics, Metrics, RenderMetrics, SemanticMetrics, TrajectoryMetrics};
+use super::report::{
+    FrameImageMetrics, Metrics, RenderMetrics, SemanticMetrics, TrajectoryMetrics,
+};
 use super::semantic::{Confusion, MiouAccumulator, depth_inconsistent_mask};
 use super::trajectory::{associate_pairs, ate, rpe};
 use crate::data::Dataset;
@@ -231,7 +233,12 @@ pub fn evaluate(
     // Trajectory over frames with a GT pose.
     let gt: Vec<Stamped> = frames
         .iter()
-        .filter_map(|f| f.gt.map(|pose| Stamped { timestamp: f.timestamp, pose }))
+        .filter_map(|f| {
+            f.gt.map(|pose| Stamped {
+                timestamp: f.timestamp,
+                pose,
+            })
+        })
         .collect();
     if !gt.is_empty() {
         let pairs = associate_pairs(&gt, est, opts.max_dt_s, est_name)?;
@@ -239,7 +246,11 @@ pub fn evaluate(
         let e: Vec<Pose> = pairs.iter().map(|&(_, j)| est[j].pose).collect();
         metrics.trajectory = Some(TrajectoryMetrics {
             ate: ate(&g, &e)?,
-            rpe: if g.len() >= 2 { Some(rpe(&g, &e)?) } else { None },
+            rpe: if g.len() >= 2 {
+                Some(rpe(&g, &e)?)
+            } else {
+                None
+            },
             poses_evaluated: g.len(),
             frames_without_gt: n - gt.len(),
             max_dt_s: opts.max_dt_s,

@@ -99,36 +99,49 @@ impl Metrics {
         let mut row = |k: &str, v: String| rows.push((k.to_string(), v));
         if let Some(t) = &self.trajectory {
             row("ATE RMSE [cm]", num(t.ate.cm.rmse, 3));
-            row("ATE mean / median / max [cm]", format!(
-                "{} / {} / {}",
-                num(t.ate.cm.mean, 3),
-                num(t.ate.cm.median, 3),
-                num(t.ate.cm.max, 3)
-            ));
+            row(
+                "ATE mean / median / max [cm]",
+                format!(
+                    "{} / {} / {}",
+                    num(t.ate.cm.mean, 3),
+                    num(t.ate.cm.median, 3),
+                    num(t.ate.cm.max, 3)
+                ),
+            );
             row("ATE SplaTAM-compat [cm]", num(t.ate.splatam_compat_cm, 3));
             if let Some(r) = &t.rpe {
-                row("RPE trans RMSE / mean [cm]", format!(
-                    "{} / {}",
-                    num(r.translation_cm.rmse, 3),
-                    num(r.translation_cm.mean, 3)
-                ));
-                row("RPE rot RMSE / mean [deg]", format!(
-                    "{} / {}",
-                    num(r.rotation_deg.rmse, 3),
-                    num(r.rotation_deg.mean, 3)
-                ));
+                row(
+                    "RPE trans RMSE / mean [cm]",
+                    format!(
+                        "{} / {}",
+                        num(r.translation_cm.rmse, 3),
+                        num(r.translation_cm.mean, 3)
+                    ),
+                );
+                row(
+                    "RPE rot RMSE / mean [deg]",
+                    format!(
+                        "{} / {}",
+                        num(r.rotation_deg.rmse, 3),
+                        num(r.rotation_deg.mean, 3)
+                    ),
+                );
             }
-            row("poses evaluated (no GT)", format!(
-                "{} ({})",
-                t.poses_evaluated, t.frames_without_gt
-            ));
+            row(
+                "poses evaluated (no GT)",
+                format!("{} ({})", t.poses_evaluated, t.frames_without_gt),
+            );
         }
         if let Some(r) = &self.rendering {
             row("eval frames", r.eval_frames.to_string());
             row("PSNR [dB]", num(r.psnr, 2));
             row("PSNR SplaTAM-compat [dB]", num(r.psnr_splatam_compat, 2));
             row("SSIM", num(r.ssim, 4));
-            row("MS-SSIM", r.ms_ssim.map_or("n/a (image too small)".into(), |v| num(v, 4)));
+            row(
+                "MS-SSIM",
+                r.ms_ssim
+                    .map_or("n/a (image too small)".into(), |v| num(v, 4)),
+            );
             row("Depth L1 [cm]", num(r.depth_l1_cm, 3));
         }
         if let Some(s) = &self.semantic {
@@ -137,7 +150,10 @@ impl Metrics {
             }
             for p in MiouProtocol::ALL {
                 row(
-                    &format!("depth-inconsistent mIoU {p} [%] (>{} m)", s.depth_threshold_m),
+                    &format!(
+                        "depth-inconsistent mIoU {p} [%] (>{} m)",
+                        s.depth_threshold_m
+                    ),
                     num(100.0 * s.depth_inconsistent_miou.get(p), 2),
                 );
             }
@@ -146,21 +162,27 @@ impl Metrics {
                 num(100.0 * s.boundary_f1.f1, 2),
             );
             if let Some(a) = &s.error_auroc {
-                row("error AUROC (frames)", format!(
-                    "{} ({}, {} undefined)",
-                    num(a.mean_auroc, 4),
-                    a.frames,
-                    a.frames_undefined
-                ));
+                row(
+                    "error AUROC (frames)",
+                    format!(
+                        "{} ({}, {} undefined)",
+                        num(a.mean_auroc, 4),
+                        a.frames,
+                        a.frames_undefined
+                    ),
+                );
             }
         }
         if let Some(t) = &self.timing {
-            row("tracking / mapping / SLAM FPS", format!(
-                "{} / {} / {}",
-                num(t.tracking_fps, 2),
-                num(t.mapping_fps, 2),
-                num(t.slam_fps, 2)
-            ));
+            row(
+                "tracking / mapping / SLAM FPS",
+                format!(
+                    "{} / {} / {}",
+                    num(t.tracking_fps, 2),
+                    num(t.mapping_fps, 2),
+                    num(t.slam_fps, 2)
+                ),
+            );
         }
         let w = rows.iter().map(|r| r.0.chars().count()).max().unwrap_or(0);
         let mut out = String::new();

@@ -159,8 +159,8 @@ impl Confusion {
             .into_iter()
             .map(|k| {
                 let t = tp.get(&k).copied().unwrap_or(0);
-                let union = gt_n.get(&k).copied().unwrap_or(0) + pred_n.get(&k).copied().unwrap_or(0)
-                    - t;
+                let union =
+                    gt_n.get(&k).copied().unwrap_or(0) + pred_n.get(&k).copied().unwrap_or(0) - t;
                 (k, t as f64 / union as f64)
             })
             .collect()
@@ -225,7 +225,12 @@ impl MiouAccumulator {
     }
 
     /// Adds one frame from label maps (see [`Confusion::from_maps`]).
-    pub fn add_maps(&mut self, gt: &LabelMap, pred: &LabelMap, mask: Option<&[bool]>) -> Result<()> {
+    pub fn add_maps(
+        &mut self,
+        gt: &LabelMap,
+        pred: &LabelMap,
+        mask: Option<&[bool]>,
+    ) -> Result<()> {
         self.add(&Confusion::from_maps(gt, pred, mask)?);
         Ok(())
     }
@@ -283,7 +288,10 @@ pub fn argmax_restricted(logits: &Image, gt: &LabelMap) -> Result<LabelMap> {
         ));
     }
     if logits.channels < 2 {
-        return Err(Error::invalid("semantic logits", "need at least 2 channels"));
+        return Err(Error::invalid(
+            "semantic logits",
+            "need at least 2 channels",
+        ));
     }
     logits.check_finite("semantic logits")?;
     let c = logits.channels;

@@ -183,7 +183,11 @@ fn check_pairs(gt: &[Pose], est: &[Pose]) -> Result<()> {
     if gt.is_empty() {
         return Err(Error::invalid("trajectory pairs", "no poses"));
     }
-    if let Some(i) = gt.iter().zip(est).position(|(g, e)| !g.is_finite() || !e.is_finite()) {
+    if let Some(i) = gt
+        .iter()
+        .zip(est)
+        .position(|(g, e)| !g.is_finite() || !e.is_finite())
+    {
         return Err(Error::invalid(
             "trajectory pairs",
             format!("non-finite pose at pair {i}"),
@@ -207,7 +211,10 @@ pub struct Rpe {
 pub fn rpe(gt: &[Pose], est: &[Pose]) -> Result<Rpe> {
     check_pairs(gt, est)?;
     if gt.len() < 2 {
-        return Err(Error::invalid("trajectory pairs", "RPE needs at least 2 poses"));
+        return Err(Error::invalid(
+            "trajectory pairs",
+            "RPE needs at least 2 poses",
+        ));
     }
     let (mut te, mut re) = (Vec::new(), Vec::new());
     for i in 0..gt.len() - 1 {
@@ -234,7 +241,10 @@ pub fn associate_pairs(
     est_name: &str,
 ) -> Result<Vec<(usize, usize)>> {
     if !(max_dt.is_finite() && max_dt >= 0.0) {
-        return Err(Error::config("max_dt", format!("{max_dt} is not a finite value ≥ 0")));
+        return Err(Error::config(
+            "max_dt",
+            format!("{max_dt} is not a finite value ≥ 0"),
+        ));
     }
     let qs: Vec<f64> = gt.iter().map(|s| s.timestamp).collect();
     let rs: Vec<f64> = est.iter().map(|s| s.timestamp).collect();
@@ -295,7 +305,13 @@ mod tests {
         ];
         let dst: Vec<DVec3> = src.iter().map(|p| r * *p + t).collect();
         let a = umeyama_rigid(&src, &dst).unwrap();
-        assert!((a.rotation - r).abs().to_cols_array().iter().all(|v| *v < 1e-12));
+        assert!(
+            (a.rotation - r)
+                .abs()
+                .to_cols_array()
+                .iter()
+                .all(|v| *v < 1e-12)
+        );
         assert!((a.translation - t).length() < 1e-12);
     }
 
