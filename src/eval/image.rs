@@ -150,19 +150,18 @@ fn filter(p: &[f64], w: usize, h: usize, mode: Mode) -> (Vec<f64>, usize, usize)
             Mode::Valid => Some(o + t),
         }
     };
+    // Horizontal pass on a zero-padded copy of each row, so the inner loop is
+    // a branch-free 11-tap dot product.
+    let pad = if mode == Mode::Same { r } else { 0 };
     let mut tmp = vec![0.0; ow * h];
     tmp.par_chunks_mut(ow.max(1))
         .enumerate()
         .for_each(|(y, row)| {
-            let src = &p[y * w..(y + 1) * w];
+            let mut src = vec![0.0; w + 2 * pad];
+            src[pad..pad + w].copy_from_slice(&p[y * w..(y + 1) * w]);
             for (x, o) in row.iter_mut().enumerate() {
-                let mut acc = 0.0;
-                for (t, kt) in k.iter().enumerate() {
-                    if let Some(i) = off(x, t).filter(|&i| i < w) {
-                        acc += kt * src[i];
-                    }
-                }
-                *o = acc;
+                let win = &src[x..x + SSIM_WINDOW];
+                *o = k.iter().zip(win).map(|(a, b)| a * b).sum();
             }
         });
     let mut out = vec![0.0; ow * oh];
