@@ -235,3 +235,32 @@ fn cli_error_cases() {
     assert!(!ok && err.contains("dataset"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn eval_keeps_the_runs_timing_record() {
+    use vcs_slam::eval::{Metrics, PhaseTimes};
+    let dir = tmp("timing");
+    let path = dir.join("metrics.json");
+    let times = PhaseTimes {
+        frames: 10,
+        tracking_s: 2.0,
+        mapping_s: 4.0,
+        total_s: 5.0,
+    };
+    let run = Metrics {
+        timing: Some(times.summary()),
+        ..Default::default()
+    };
+    run.write_json(&path).unwrap();
+    let eval = Metrics {
+        dataset: "mem".into(),
+        ..Default::default()
+    };
+    eval.write_json_keeping_timing(&path).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert_eq!(v["dataset"], "mem");
+    assert_eq!(v["timing"]["slam_fps"], 2.0);
+    assert_eq!(v["timing"]["tracking_fps"], 5.0);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -17,7 +17,8 @@ pub struct Args {
     /// optional uncert_%06d.exr) for the eval frames.
     #[arg(long, value_name = "DIR")]
     renders: Option<PathBuf>,
-    /// Where `metrics.json` goes (default: the folder of EST.txt).
+    /// Where `metrics.json` goes (default: the folder of EST.txt). A `timing`
+    /// record already in that file (from the SLAM run) is kept.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Timestamp association tolerance in seconds.
@@ -47,7 +48,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         .out
         .unwrap_or_else(|| args.traj.parent().map(PathBuf::from).unwrap_or_default());
     let path = out.join("metrics.json");
-    metrics.write_json(&path)?;
+    metrics.write_json_keeping_timing(&path)?;
     println!("wrote {}", path.display());
     Ok(())
 }

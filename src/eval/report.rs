@@ -90,6 +90,27 @@ impl Metrics {
         std::fs::write(path, s + "\n").map_err(|e| Error::io(path, e))
     }
 
+    /// Like [`Metrics::write_json`], but when `self.timing` is `None` and
+    /// `path` already holds a `timing` record (written by the SLAM run), that
+    /// record is kept, so `vcs-slam eval` does not erase the run's FPS.
+    pub fn write_json_keeping_timing(&self, path: &Path) -> Result<()> {
+        let old_timing = (self.timing.is_none() && path.exists())
+            .then(|| std::fs::read_to_string(path).ok())
+            .flatten()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|v| v.get("timing").cloned())
+            .filter(|t| !t.is_null());
+        let Some(timing) = old_timing else {
+            return self.write_json(path);
+        };
+        let mut v = serde_json::to_value(self)
+            .map_err(|e| Error::invalid("metrics", format!("cannot serialise: {e}")))?;
+        v["timing"] = timing;
+        let s = serde_json::to_string_pretty(&v)
+            .map_err(|e| Error::invalid("metrics", format!("cannot serialise: {e}")))?;
+        std::fs::write(path, s + "\n").map_err(|e| Error::io(path, e))
+    }
+
     /// A two-column plain-text table of the headline numbers.
     pub fn table(&self) -> String {
         let mut rows: Vec<(String, String)> = vec![
