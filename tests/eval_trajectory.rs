@@ -1,9 +1,10 @@
 //! ATE / RPE / association against hand-computed values.
 
 use glam::{DQuat, DVec3};
+use std::path::Path;
 use vcs_slam::Pose;
 use vcs_slam::eval::trajectory::{associate_pairs, ate, rpe};
-use vcs_slam::geom::tum::Stamped;
+use vcs_slam::geom::tum::{Stamped, read_tum};
 
 fn pose(axis: DVec3, angle: f64, t: DVec3) -> Pose {
     Pose::new(DQuat::from_axis_angle(axis.normalize(), angle), t).unwrap()
@@ -166,4 +167,46 @@ fn association_pairs_and_errors() {
     assert!(e.contains("nearest for GT frames 0 and 1"), "{e}");
     assert!(associate_pairs(&[], &est, 0.02, "est.txt").is_err());
     assert!(associate_pairs(&gt, &est, f64::NAN, "est.txt").is_err());
+}
+
+/// Reference values from evo 1.38.1 (Python API, equivalent to
+/// `evo_ape tum eval_gt.txt eval_est.txt -a` and `evo_rpe tum ... --delta 1`)
+/// on the fixture pair in tests/data (60 poses; the estimate is a rigidly
+/// moved copy of GT with 1 cm / ~0.6° noise). Metres / degrees from evo.
+#[test]
+fn matches_evo_on_fixture() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let gt = read_tum(&dir.join("eval_gt.txt")).unwrap();
+    let est = read_tum(&dir.join("eval_est.txt")).unwrap();
+    let pairs = associate_pairs(&gt, &est, 0.02, "eval_est.txt").unwrap();
+    assert_eq!(pairs.len(), 60);
+    let g: Vec<Pose> = pairs.iter().map(|&(i, _)| gt[i].pose).collect();
+    let e: Vec<Pose> = pairs.iter().map(|&(_, j)| est[j].pose).collect();
+    let a = ate(&g, &e).unwrap();
+    let cm = |m: f64| m * 100.0;
+    let tol = 1e-7;
+    assert!((a.cm.rmse - cm(0.016298872618502266)).abs() < tol, "{a:?}");
+    assert!((a.cm.mean - cm(0.015156380177965738)).abs() < tol, "{a:?}");
+    assert!(
+        (a.cm.median - cm(0.015005895536249245)).abs() < tol,
+        "{a:?}"
+    );
+    assert!((a.cm.max - cm(0.027733500861278956)).abs() < tol, "{a:?}");
+    let r = rpe(&g, &e).unwrap();
+    assert!(
+        (r.translation_cm.rmse - cm(0.021847603620083256)).abs() < tol,
+        "{r:?}"
+    );
+    assert!(
+        (r.translation_cm.mean - cm(0.020385738410505602)).abs() < tol,
+        "{r:?}"
+    );
+    assert!(
+        (r.rotation_deg.rmse - 0.8406612084377085).abs() < 1e-6,
+        "{r:?}"
+    );
+    assert!(
+        (r.rotation_deg.mean - 0.7337503292032921).abs() < 1e-6,
+        "{r:?}"
+    );
 }
