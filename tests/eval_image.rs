@@ -3,6 +3,7 @@
 use vcs_slam::Image;
 use vcs_slam::eval::image::{
     MS_SSIM_MIN_SIDE, MS_SSIM_WEIGHTS, depth_l1, ms_ssim, psnr, psnr_splatam_compat, ssim,
+    ssim_valid,
 };
 
 const C1: f64 = 1e-4;
@@ -193,4 +194,34 @@ fn same_bits_for_any_thread_count() {
     assert_eq!(a.0.to_bits(), b.0.to_bits());
     assert_eq!(a.1.to_bits(), b.1.to_bits());
     assert_eq!(a.2.to_bits(), b.2.to_bits());
+}
+
+/// Reference values for a fixed 200×180 RGB pair (values k/255 in f32):
+/// scikit-image 0.26 `structural_similarity(gaussian_weights=True, sigma=1.5,
+/// use_sample_covariance=False, data_range=1, channel_axis=2)` for the
+/// unpadded form, and scipy.ndimage `correlate1d` (zero padding / valid
+/// cropping, 2×2 mean pooling) for the 3DGS SSIM and MS-SSIM.
+#[test]
+fn matches_scikit_image_and_scipy_references() {
+    let (w, h) = (200usize, 180usize);
+    let mut a = Image::zeros(w, h, 3);
+    let mut b = Image::zeros(w, h, 3);
+    for c in 0..3 {
+        for y in 0..h {
+            for x in 0..w {
+                let ka = (x * x + 3 * y + 7 * c) % 251;
+                let kb = (x * x + 3 * y + 7 * c + (x * y * c + x) % 5) % 251;
+                a.set(c, x, y, ka as f32 / 255.0);
+                b.set(c, x, y, kb as f32 / 255.0);
+            }
+        }
+    }
+    assert!(close(
+        ssim_valid(&a, &b).unwrap(),
+        0.9599511864800698,
+        1e-12
+    ));
+    assert!(close(ssim(&a, &b).unwrap(), 0.9609306294741495, 1e-12));
+    assert!(close(ms_ssim(&a, &b).unwrap(), 0.9807922773941846, 1e-12));
+    assert!(ssim_valid(&Image::zeros(10, 30, 1), &Image::zeros(10, 30, 1)).is_err());
 }

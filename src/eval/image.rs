@@ -233,6 +233,29 @@ pub fn ssim(rendered: &Image, reference: &Image) -> Result<f64> {
     Ok(s / rendered.channels as f64)
 }
 
+/// SSIM over full windows only (no padding; the map is (W−10)×(H−10)), same
+/// window and constants as [`ssim`]. Equals scikit-image's
+/// `structural_similarity(gaussian_weights=True, sigma=1.5,
+/// use_sample_covariance=False, data_range=1)`; an independent cross-check
+/// and the single-scale term of [`ms_ssim`]. Errors when a side is < 11 px.
+pub fn ssim_valid(rendered: &Image, reference: &Image) -> Result<f64> {
+    check_pair("SSIM input", rendered, reference)?;
+    let (w, h) = (rendered.width, rendered.height);
+    if w.min(h) < SSIM_WINDOW {
+        return Err(Error::invalid(
+            "SSIM input",
+            format!("image is {w}x{h}; an unpadded window needs both sides ≥ {SSIM_WINDOW}"),
+        ));
+    }
+    let (pa, pb) = (planes_f64(rendered), planes_f64(reference));
+    let s: f64 = pa
+        .iter()
+        .zip(&pb)
+        .map(|(a, b)| ssim_plane(a, b, w, h, Mode::Valid).0)
+        .sum();
+    Ok(s / rendered.channels as f64)
+}
+
 /// 2×2 average pooling; an odd last row / column is dropped.
 fn pool2(p: &[f64], w: usize, h: usize) -> (Vec<f64>, usize, usize) {
     let (ow, oh) = (w / 2, h / 2);
