@@ -264,3 +264,28 @@ fn eval_keeps_the_runs_timing_record() {
     assert_eq!(v["timing"]["tracking_fps"], 5.0);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn pipeline_same_bits_for_any_thread_count() {
+    let dir = tmp("threads");
+    write_renders(&dir);
+    let run = |n| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap()
+            .install(|| {
+                let m = evaluate(
+                    &MemDataset,
+                    &est(),
+                    "est.txt",
+                    Some(&dir),
+                    &EvalOptions::default(),
+                )
+                .unwrap();
+                serde_json::to_string(&m).unwrap()
+            })
+    };
+    assert_eq!(run(1), run(4));
+    let _ = std::fs::remove_dir_all(&dir);
+}
