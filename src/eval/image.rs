@@ -66,6 +66,7 @@ pub fn psnr_splatam_compat(
 ) -> Result<f64> {
     check_pair("PSNR input", rendered, reference)?;
     sensor_depth.check_shape("sensor depth", rendered.width, rendered.height, 1)?;
+    sensor_depth.check_finite("sensor depth")?;
     let n = rendered.plane_len();
     let mask = sensor_depth.plane(0);
     let mut total = 0.0;

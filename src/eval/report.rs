@@ -108,6 +108,7 @@ impl Metrics {
         v["timing"] = timing;
         let s = serde_json::to_string_pretty(&v)
             .map_err(|e| Error::invalid("metrics", format!("cannot serialise: {e}")))?;
+        // The file exists, so its folder does too.
         std::fs::write(path, s + "\n").map_err(|e| Error::io(path, e))
     }
 
