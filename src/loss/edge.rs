@@ -1,1 +1,324 @@
 //! SCEA: surface-coupled edge alignment (paper §III-C.2, SPEC §4).
+//!
+//! Building blocks on single planes (row-major `w×h` slices):
+//! - [`sobel`]: 3×3 Sobel responses with **replicate** padding (the value at
+//!   the nearest border pixel is used outside the image), unnormalised kernels
+//!   `Gx = [-1 0 1; -2 0 2; -1 0 1]` (x to the right) and `Gy = Gxᵀ` (y down),
+//!   applied as correlation (like `F.conv2d`).
+//! - [`sobel_adjoint`]: the exact adjoint, which turns `∂L/∂Gx`, `∂L/∂Gy`
+//!   into `∂L/∂I`.
+//! - [`channel_max_edges`]: `E_S`, the per-pixel maximum over channels of
+//!   `E = sqrt(Gx² + Gy² + ε)`, with the arg-max channel (lowest index on ties)
+//!   that carries its subgradient.
+//!
+//! The loss itself, `L_edge = mean(E_S · max(0, τ_d − Ê_D))`, is assembled in
+//! [`super::semantic`].
+
+use crate::img::Image;
+use rayon::prelude::*;
+
+/// Sobel responses `(Gx, Gy)` of a `w×h` plane, replicate padding.
+pub fn sobel(src: &[f32], w: usize, h: usize) -> (Vec<f32>, Vec<f32>) {
+    let mut gx = vec![0.0f32; w * h];
+    let mut gy = vec![0.0f32; w * h];
+    if w == 0 || h == 0 {
+        return (gx, gy);
+    }
+    gx.par_chunks_mut(w)
+        .zip(gy.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(y, (rx, ry))| sobel_row(src, w, h, y, rx, ry));
+    (gx, gy)
+}
+
+/// Sobel responses of row `y` of `src` into `rx`, `ry` (length `w`).
+#[inline]
+fn sobel_row(src: &[f32], w: usize, h: usize, y: usize, rx: &mut [f32], ry: &mut [f32]) {
+    let row = |yy: usize| &src[yy * w..(yy + 1) * w];
+    let (r0, r1, r2) = (row(y.saturating_sub(1)), row(y), row((y + 1).min(h - 1)));
+    for x in 0..w {
+        let (xl, xr) = (x.saturating_sub(1), (x + 1).min(w - 1));
+        rx[x] = (r0[xr] - r0[xl]) + 2.0 * (r1[xr] - r1[xl]) + (r2[xr] - r2[xl]);
+        ry[x] = (r2[xl] + 2.0 * r2[x] + r2[xr]) - (r0[xl] + 2.0 * r0[x] + r0[xr]);
+    }
+}
+
+/// Adjoint of the 1D replicate-padded 3-tap correlation
+/// `out[i] = Σ_k t[k+1]·in[clamp(i+k)]`, k ∈ {-1, 0, 1}, as a gather:
+/// `in[j] = Σ_k t[k+1]·out[j−k]` over valid `j−k`, plus the clamped taps at
+/// the two ends. `at(i)` reads `out[i]`.
+#[inline]
+fn adj3_at(t: [f32; 3], n: usize, j: usize, at: impl Fn(usize) -> f32) -> f32 {
+    let mut s = t[1] * at(j);
+    if j + 1 < n {
+        s += t[0] * at(j + 1); // i = j+1 with k = -1
+    }
+    if j >= 1 {
+        s += t[2] * at(j - 1); // i = j-1 with k = +1
+    }
+    if j == 0 {
+        s += t[0] * at(0); // i = 0, k = -1 clamped to 0
+    }
+    if j == n - 1 {
+        s += t[2] * at(n - 1); // i = n-1, k = +1 clamped to n-1
+    }
+    s
+}
+
+/// Applies the adjoint of a vertical then horizontal 3-tap filter pair:
+/// returns `H_hᵀ(V_tᵀ(g))`, where the forward is `V_t(H_h(I))`.
+fn adj_separable(g: &[f32], w: usize, h: usize, vt: [f32; 3], ht: [f32; 3]) -> Vec<f32> {
+    let mut tmp = vec![0.0f32; w * h];
+    tmp.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
+        for (x, o) in out.iter_mut().enumerate() {
+            *o = adj3_at(vt, h, y, |i| g[i * w + x]);
+        }
+    });
+    let mut dst = vec![0.0f32; w * h];
+    dst.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
+        let row = &tmp[y * w..(y + 1) * w];
+        for (x, o) in out.iter_mut().enumerate() {
+            *o = adj3_at(ht, w, x, |i| row[i]);
+        }
+    });
+    dst
+}
+
+const SMOOTH: [f32; 3] = [1.0, 2.0, 1.0];
+const DIFF: [f32; 3] = [-1.0, 0.0, 1.0];
+
+/// `∂L/∂I` from `∂L/∂Gx` and `∂L/∂Gy` (the adjoint of [`sobel`]).
+/// `Gx = V_smooth(H_diff(I))` and `Gy = V_diff(H_smooth(I))`, each factor
+/// with replicate padding, so the adjoint is the sum of the reversed chains.
+pub fn sobel_adjoint(gx: &[f32], gy: &[f32], w: usize, h: usize) -> Vec<f32> {
+    if w == 0 || h == 0 {
+        return Vec::new();
+    }
+    let a = adj_separable(gx, w, h, SMOOTH, DIFF);
+    let b = adj_separable(gy, w, h, DIFF, SMOOTH);
+    a.into_iter().zip(b).map(|(u, v)| u + v).collect()
+}
+
+/// Sobel magnitude `E = sqrt(Gx² + Gy² + ε)`. ε > 0 keeps `E` differentiable
+/// where the image is flat: there `∂E/∂Gx = Gx/E = 0`.
+#[inline]
+pub fn magnitude(gx: f32, gy: f32, eps: f32) -> f32 {
+    (gx * gx + gy * gy + eps).sqrt()
+}
+
+/// Result of [`channel_max_edges`]; every field is a `w×h` plane.
+#[derive(Clone, Debug)]
+pub struct ChannelMaxEdges {
+    /// `E_S(p) = max_c E(I_c)(p)`; 0 for an image with no channels.
+    pub magnitude: Vec<f32>,
+    /// The arg-max channel (lowest index on ties).
+    pub channel: Vec<u32>,
+    /// `Gx` of the arg-max channel.
+    pub gx: Vec<f32>,
+    /// `Gy` of the arg-max channel.
+    pub gy: Vec<f32>,
+}
+
+/// Per-pixel max over channels of the Sobel magnitude of each channel.
+/// Channels are scanned in index order and only a strictly larger value
+/// replaces the best, so ties go to the lowest channel index.
+pub fn channel_max_edges(img: &Image, eps: f32) -> ChannelMaxEdges {
+    let (w, h, n) = (img.width, img.height, img.plane_len());
+    let mut out = ChannelMaxEdges {
+        magnitude: vec![0.0; n],
+        channel: vec![0; n],
+        gx: vec![0.0; n],
+        gy: vec![0.0; n],
+    };
+    if n == 0 || img.channels == 0 {
+        return out;
+    }
+    out.magnitude
+        .par_chunks_mut(w)
+        .zip(out.channel.par_chunks_mut(w))
+        .zip(out.gx.par_chunks_mut(w))
+        .zip(out.gy.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(y, (((rm, rc), rx), ry))| {
+            let mut tx = vec![0.0f32; w];
+            let mut ty = vec![0.0f32; w];
+            rm.fill(f32::NEG_INFINITY);
+            for c in 0..img.channels {
+                sobel_row(img.plane(c), w, h, y, &mut tx, &mut ty);
+                for x in 0..w {
+                    let e = magnitude(tx[x], ty[x], eps);
+                    if e > rm[x] {
+                        rm[x] = e;
+                        rc[x] = c as u32;
+                        rx[x] = tx[x];
+                        ry[x] = ty[x];
+                    }
+                }
+            }
+        });
+    out
+}
+
+/// Normaliser floor of `Ê_D = E_D / (max E_D + 1e-8)` (paper's ε).
+pub const EDGE_NORM_EPS: f32 = 1e-8;
+
+/// Output of [`edge_term`].
+pub(crate) struct EdgeTerm {
+    /// `L_edge = (1/N) Σ_p E_S(p)·max(0, τ_d − Ê_D(p))` over all `N` pixels.
+    pub value: f64,
+    /// `E_S` per pixel.
+    pub es: Vec<f32>,
+    /// `Ê_D` per pixel.
+    pub ehat: Vec<f32>,
+    /// `scale·∂L_edge/∂source` (C planes), when gradients were asked for.
+    pub grad_source: Option<Image>,
+    /// `scale·∂L_edge/∂D` through `Ê_D`, when asked for (otherwise `Ê_D` is
+    /// a constant: stop-gradient).
+    pub grad_depth: Option<Vec<f32>>,
+}
+
+/// SCEA on a semantic `source` (probabilities or logits, C planes) and the
+/// rendered `depth` (1 plane, m). `eps` is the ε of the Sobel magnitude.
+/// Subgradients: the max over channels goes to the arg-max channel, the max
+/// over pixels in `Ê_D` to the first arg-max pixel, the hinge is 0 at
+/// `τ_d = Ê_D`.
+pub(crate) fn edge_term(
+    source: &Image,
+    depth: &Image,
+    tau: f32,
+    eps: f32,
+    scale: f32,
+    want_grad: bool,
+    depth_grad: bool,
+) -> EdgeTerm {
+    let (w, h, n) = (depth.width, depth.height, depth.plane_len());
+    let (dgx, dgy) = sobel(&depth.data, w, h);
+    let ed: Vec<f32> = dgx.iter().zip(&dgy).map(|(&a, &b)| magnitude(a, b, eps)).collect();
+    // First pixel holding the maximum (strict comparison, row-major order).
+    let (mut arg, mut emax) = (0usize, 0.0f32);
+    for (p, &e) in ed.iter().enumerate() {
+        if e > emax || p == 0 {
+            (arg, emax) = (p, e);
+        }
+    }
+    let den = emax + EDGE_NORM_EPS;
+    let ehat: Vec<f32> = ed.iter().map(|&e| e / den).collect();
+    let hinge: Vec<f32> = ehat.iter().map(|&e| (tau - e).max(0.0)).collect();
+    let sem = channel_max_edges(source, eps);
+    let row_sums: Vec<f64> = (0..h)
+        .into_par_iter()
+        .map(|y| {
+            (y * w..(y + 1) * w)
+                .map(|p| sem.magnitude[p] as f64 * hinge[p] as f64)
+                .sum::<f64>()
+        })
+        .collect();
+    let value = if n == 0 {
+        0.0
+    } else {
+        row_sums.iter().sum::<f64>() / n as f64
+    };
+    let coef = if n == 0 {
+        0.0
+    } else {
+        (scale as f64 / n as f64) as f32
+    };
+    let grad_source = want_grad.then(|| {
+        let mut g = Image::zeros(w, h, source.channels);
+        if n == 0 {
+            return g;
+        }
+        g.data
+            .par_chunks_mut(n)
+            .enumerate()
+            .for_each(|(c, plane)| {
+                let c = c as u32;
+                if !sem.channel.iter().any(|&k| k == c) {
+                    return; // never the arg-max: no gradient
+                }
+                let mut gx = vec![0.0f32; n];
+                let mut gy = vec![0.0f32; n];
+                for p in 0..n {
+                    if sem.channel[p] == c && hinge[p] > 0.0 {
+                        let k = coef * hinge[p] / sem.magnitude[p];
+                        gx[p] = k * sem.gx[p];
+                        gy[p] = k * sem.gy[p];
+                    }
+                }
+                plane.copy_from_slice(&sobel_adjoint(&gx, &gy, w, h));
+            });
+        g
+    });
+    let grad_depth = (want_grad && depth_grad && n > 0).then(|| {
+        // ∂/∂Ê_D(p) = −coef·E_S(p) where the hinge is open.
+        let g_hat: Vec<f32> = (0..n)
+            .map(|p| {
+                if tau - ehat[p] > 0.0 {
+                    -coef * sem.magnitude[p]
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        // Ê_D(p) = E_D(p)/den with den = E_D(arg) + ε.
+        let mut g_e: Vec<f32> = g_hat.iter().map(|&g| g / den).collect();
+        let through_max: f64 = g_hat
+            .iter()
+            .zip(&ed)
+            .map(|(&g, &e)| g as f64 * e as f64)
+            .sum::<f64>()
+            / (den as f64 * den as f64);
+        g_e[arg] -= through_max as f32;
+        let gx: Vec<f32> = (0..n).map(|p| g_e[p] * dgx[p] / ed[p]).collect();
+        let gy: Vec<f32> = (0..n).map(|p| g_e[p] * dgy[p] / ed[p]).collect();
+        sobel_adjoint(&gx, &gy, w, h)
+    });
+    EdgeTerm {
+        value,
+        es: sem.magnitude,
+        ehat,
+        grad_source,
+        grad_depth,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `<A x, g> == <x, Aᵀ g>` on an odd-sized image, borders included.
+    #[test]
+    fn sobel_adjoint_is_the_transpose() {
+        let (w, h) = (5, 4);
+        let x: Vec<f32> = (0..w * h).map(|i| ((i * 37 % 11) as f32) * 0.1).collect();
+        let gx: Vec<f32> = (0..w * h).map(|i| ((i * 13 % 7) as f32) - 3.0).collect();
+        let gy: Vec<f32> = (0..w * h).map(|i| ((i * 29 % 5) as f32) - 2.0).collect();
+        let (ax, ay) = sobel(&x, w, h);
+        let lhs: f64 = (0..w * h)
+            .map(|i| (ax[i] * gx[i] + ay[i] * gy[i]) as f64)
+            .sum();
+        let at = sobel_adjoint(&gx, &gy, w, h);
+        let rhs: f64 = (0..w * h).map(|i| (x[i] * at[i]) as f64).sum();
+        assert!((lhs - rhs).abs() < 1e-4 * lhs.abs().max(1.0), "{lhs} vs {rhs}");
+    }
+
+    #[test]
+    fn sobel_of_a_ramp_is_eight_times_the_slope() {
+        let (w, h) = (6, 5);
+        let x: Vec<f32> = (0..w * h).map(|i| (i % w) as f32 * 0.5).collect();
+        let (gx, gy) = sobel(&x, w, h);
+        // Interior columns: (x+1) − (x−1) = 2·0.5, times 1+2+1.
+        assert_eq!(gx[2 * w + 2], 4.0);
+        // Replicate padding halves the difference at the border.
+        assert_eq!(gx[2 * w], 2.0);
+        assert!(gy.iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
+    fn single_pixel_image() {
+        let (gx, gy) = sobel(&[3.0], 1, 1);
+        assert_eq!((gx[0], gy[0]), (0.0, 0.0));
+        // Every tap clamps onto the one pixel: the adjoint of Gx is Σ taps = 0.
+        assert_eq!(sobel_adjoint(&[1.0], &[1.0], 1, 1), vec![0.0]);
+    }
+}

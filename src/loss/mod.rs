@@ -3,9 +3,13 @@
 //! gradients).
 //!
 //! - [`photometric`]: masked L1 (sum / mean) and the SSIM loss.
-//! - [`semantic`]: cross entropy, VCSU, CAUW, reliability-weighted fidelity.
-//! - [`edge`]: SCEA surface-coupled edge alignment.
+//! - [`semantic`]: cross entropy, VCSU, CAUW, reliability-weighted fidelity,
+//!   and the assembled `L_sem`.
+//! - [`edge`]: SCEA surface-coupled edge alignment (Sobel, channel max).
+//! - [`reliability`]: per-pixel `M_vis`, `C`, `ρ`.
 
+mod ce;
 pub mod edge;
 pub mod photometric;
+pub mod reliability;
 pub mod semantic;
