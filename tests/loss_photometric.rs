@@ -9,7 +9,9 @@ use vcs_slam::Image;
 use vcs_slam::loss::photometric::{Reduction, l1, ssim, ssim_window};
 
 fn random_image(rng: &mut ChaCha8Rng, w: usize, h: usize, c: usize) -> Image {
-    let data = (0..w * h * c).map(|_| rng.random_range(0.0..1.0f32)).collect();
+    let data = (0..w * h * c)
+        .map(|_| rng.random_range(0.0..1.0f32))
+        .collect();
     Image::from_vec(w, h, c, data).unwrap()
 }
 
@@ -99,8 +101,8 @@ proptest! {
         let count = mask.iter().filter(|&&m| m).count();
         let mut sum = 0.0f64;
         for ch in 0..c {
-            for q in 0..w * h {
-                if mask[q] {
+            for (q, &m) in mask.iter().enumerate() {
+                if m {
                     sum += (p.data[ch * w * h + q] as f64 - t.data[ch * w * h + q] as f64).abs();
                 }
             }

@@ -5,8 +5,8 @@ use rand_chacha::ChaCha8Rng;
 use vcs_slam::Image;
 use vcs_slam::img::LabelMap;
 use vcs_slam::loss::semantic::{
-    EdgeSource, SemanticConfig, SemanticInputs, SemanticLoss, depth_confidence,
-    mean_cross_entropy, semantic_loss,
+    EdgeSource, SemanticConfig, SemanticInputs, SemanticLoss, depth_confidence, mean_cross_entropy,
+    semantic_loss,
 };
 
 struct Owned {
@@ -47,7 +47,11 @@ fn random(seed: u64, w: usize, h: usize, c: usize) -> Owned {
         .for_each(|(d, e)| *d = *d * *d + e);
     let mut sensor = depth.clone();
     let noise: Vec<f32> = v(-0.1, 0.1, n);
-    sensor.data.iter_mut().zip(&noise).for_each(|(d, e)| *d += e);
+    sensor
+        .data
+        .iter_mut()
+        .zip(&noise)
+        .for_each(|(d, e)| *d += e);
     sensor.data[0] = 0.0;
     let labels = (0..n).map(|p| (p % c) as u16).collect();
     Owned {
@@ -82,11 +86,17 @@ fn everything_off_is_plain_mean_ce_exactly() {
         if l == 0 {
             continue;
         }
-        let z: f64 = (0..c).map(|j| (o.logits.data[j * n + p] as f64).exp()).sum();
+        let z: f64 = (0..c)
+            .map(|j| (o.logits.data[j * n + p] as f64).exp())
+            .sum();
         s += z.ln() - o.logits.data[l * n + p] as f64;
         k += 1;
     }
-    assert!((plain - s / k as f64).abs() < 1e-6, "{plain} vs {}", s / k as f64);
+    assert!(
+        (plain - s / k as f64).abs() < 1e-6,
+        "{plain} vs {}",
+        s / k as f64
+    );
     // The full method differs.
     assert!((o.run(&SemanticConfig::default()).value - plain).abs() > 1e-4);
 }
@@ -134,7 +144,11 @@ fn rho_is_one_where_depth_matches_and_variance_is_zero() {
     for p in 0..48 {
         assert_eq!(maps.m_vis.data[p], 1.0);
         // The variance floor 1e-8 leaves C = 1/(1 + 1e-6).
-        assert!((maps.rho.data[p] - 1.0).abs() < 2e-6, "{}", maps.rho.data[p]);
+        assert!(
+            (maps.rho.data[p] - 1.0).abs() < 2e-6,
+            "{}",
+            maps.rho.data[p]
+        );
         assert!(maps.uncertainty().data[p] < 2e-6);
     }
     let c = depth_confidence(&o.depth, &o.depth2, 100.0).unwrap();
@@ -191,7 +205,10 @@ fn switches_reach_the_maps() {
     assert!(m.m_vis.data.iter().all(|&v| v == 1.0));
     assert!(m.confidence.data.iter().all(|&v| v == 1.0));
     let m = o.run(&SemanticConfig::default()).maps.unwrap();
-    assert_eq!(m.m_vis.data[0], 0.0, "no sensor depth -> rho = 0 by default");
+    assert_eq!(
+        m.m_vis.data[0], 0.0,
+        "no sensor depth -> rho = 0 by default"
+    );
     assert!(m.confidence.data.iter().all(|&v| v < 1.0));
     let out = o.run(&SemanticConfig::default());
     assert!(out.grad_depth.is_none() && out.grad_depth2.is_none());
@@ -205,9 +222,11 @@ fn switches_reach_the_maps() {
 #[test]
 fn bad_inputs_are_rejected_with_a_name() {
     let o = random(7, 6, 5, 3);
-    let err = |o: &Owned| semantic_loss(&o.inputs(), &SemanticConfig::default(), false)
-        .unwrap_err()
-        .to_string();
+    let err = |o: &Owned| {
+        semantic_loss(&o.inputs(), &SemanticConfig::default(), false)
+            .unwrap_err()
+            .to_string()
+    };
     let mut b = random(7, 6, 5, 3);
     b.logits.data[40] = f32::NAN;
     assert!(err(&b).contains("semantic logits"), "{}", err(&b));

@@ -9,6 +9,25 @@
 use crate::img::{Image, LabelMap};
 use rayon::prelude::*;
 
+/// `exp(x)` for `x ≤ 0` (softmax inputs after subtracting the max), within
+/// ~2e-7 relative of the exact value, flushed to `exp(-87)` below -87.
+/// Branch-free and libm-free so the channel loops vectorise; a pure
+/// function of `x`, so results do not depend on threading.
+#[inline(always)]
+pub(crate) fn exp_nonpos(x: f32) -> f32 {
+    let x = x.max(-87.0);
+    // x = n·ln2 + r with |r| ≤ ln2/2; the magic constant rounds to nearest.
+    let n = (x * std::f32::consts::LOG2_E + 12_582_912.0) - 12_582_912.0;
+    let r = x - n * 0.693_145_75 - n * 1.428_606_8e-6;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0
+                    + r * (1.0 / 24.0
+                        + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
+    p * f32::from_bits(((n as i32 + 127) as u32) << 23)
+}
+
 /// Splits planar data into, per row `y`, the `C` mutable row slices
 /// `[plane c][row y]`, so that a row task can write every channel.
 pub(crate) fn rows_by_channel(data: &mut [f32], w: usize, h: usize) -> Vec<Vec<&mut [f32]>> {
@@ -48,7 +67,12 @@ pub(crate) fn fidelity(
     grad: Option<&mut Image>,
     want_probs: bool,
 ) -> Fidelity {
-    let (w, h, c, n) = (logits.width, logits.height, logits.channels, logits.plane_len());
+    let (w, h, c, n) = (
+        logits.width,
+        logits.height,
+        logits.channels,
+        logits.plane_len(),
+    );
     let mut ce = vec![0.0f32; n];
     let mut probs = want_probs.then(|| Image::zeros(w, h, c));
     if n == 0 || c == 0 {
@@ -98,14 +122,14 @@ pub(crate) fn fidelity(
                 match g_row.as_mut() {
                     Some(g) => {
                         for x in 0..w {
-                            let e = (s[x] - mx[x]).exp();
+                            let e = exp_nonpos(s[x] - mx[x]);
                             sum[x] += e;
                             g[k][x] = e;
                         }
                     }
                     None => {
                         for x in 0..w {
-                            sum[x] += (s[x] - mx[x]).exp();
+                            sum[x] += exp_nonpos(s[x] - mx[x]);
                         }
                     }
                 }
@@ -146,10 +170,10 @@ pub(crate) fn fidelity(
                     }
                 }
             } else if let Some(p) = p_row.as_mut() {
-                for k in 0..c {
+                for (k, pk) in p.iter_mut().enumerate() {
                     let s = srow(k);
                     for x in 0..w {
-                        p[k][x] = (s[x] - mx[x]).exp() / sum[x];
+                        pk[x] = exp_nonpos(s[x] - mx[x]) / sum[x];
                     }
                 }
             }
@@ -169,17 +193,39 @@ pub(crate) fn softmax_backward_add(probs: &Image, grad_probs: &Image, grad: &mut
     let (w, h, c, n) = (probs.width, probs.height, probs.channels, probs.plane_len());
     let mut rows = rows_by_channel(&mut grad.data, w, h);
     rows.par_iter_mut().enumerate().for_each(|(y, g)| {
-        let at = |img: &Image, k: usize, x: usize| img.data[k * n + y * w + x];
+        fn row(img: &Image, k: usize, n: usize, o: usize, w: usize) -> &[f32] {
+            &img.data[k * n + o..k * n + o + w]
+        }
+        let row = |img, k| row(img, k, n, y * w, w);
         let mut dot = vec![0.0f32; w];
         for k in 0..c {
-            for (x, d) in dot.iter_mut().enumerate() {
-                *d += at(probs, k, x) * at(grad_probs, k, x);
+            for ((d, &p), &q) in dot.iter_mut().zip(row(probs, k)).zip(row(grad_probs, k)) {
+                *d += p * q;
             }
         }
         for (k, gk) in g.iter_mut().enumerate() {
-            for (x, v) in gk.iter_mut().enumerate() {
-                *v += at(probs, k, x) * (at(grad_probs, k, x) - dot[x]);
+            let (pk, qk) = (row(probs, k), row(grad_probs, k));
+            for x in 0..w {
+                gk[x] += pk[x] * (qk[x] - dot[x]);
             }
         }
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::exp_nonpos;
+
+    #[test]
+    fn fast_exp_is_accurate_on_the_softmax_range() {
+        let mut worst = 0.0f64;
+        for i in 0..=870_000 {
+            let x = -(i as f32) * 1e-4;
+            let exact = (x as f64).exp();
+            worst = worst.max((exp_nonpos(x) as f64 - exact).abs() / exact);
+        }
+        assert!(worst < 3e-7, "max relative error {worst}");
+        assert_eq!(exp_nonpos(0.0), 1.0);
+        assert!(exp_nonpos(-1e4) > 0.0 && exp_nonpos(-1e4) < 1e-37);
+    }
 }

@@ -36,67 +36,66 @@ pub fn sobel(src: &[f32], w: usize, h: usize) -> (Vec<f32>, Vec<f32>) {
 fn sobel_row(src: &[f32], w: usize, h: usize, y: usize, rx: &mut [f32], ry: &mut [f32]) {
     let row = |yy: usize| &src[yy * w..(yy + 1) * w];
     let (r0, r1, r2) = (row(y.saturating_sub(1)), row(y), row((y + 1).min(h - 1)));
-    for x in 0..w {
-        let (xl, xr) = (x.saturating_sub(1), (x + 1).min(w - 1));
-        rx[x] = (r0[xr] - r0[xl]) + 2.0 * (r1[xr] - r1[xl]) + (r2[xr] - r2[xl]);
-        ry[x] = (r2[xl] + 2.0 * r2[x] + r2[xr]) - (r0[xl] + 2.0 * r0[x] + r0[xr]);
+    let at = |x: usize, xl: usize, xr: usize| {
+        (
+            (r0[xr] - r0[xl]) + 2.0 * (r1[xr] - r1[xl]) + (r2[xr] - r2[xl]),
+            (r2[xl] + 2.0 * r2[x] + r2[xr]) - (r0[xl] + 2.0 * r0[x] + r0[xr]),
+        )
+    };
+    // Interior without clamping (vectorisable), then the two border columns.
+    for x in 1..w.saturating_sub(1) {
+        (rx[x], ry[x]) = at(x, x - 1, x + 1);
+    }
+    for x in [0, w - 1] {
+        (rx[x], ry[x]) = at(x, x.saturating_sub(1), (x + 1).min(w - 1));
     }
 }
 
-/// Adjoint of the 1D replicate-padded 3-tap correlation
-/// `out[i] = Σ_k t[k+1]·in[clamp(i+k)]`, k ∈ {-1, 0, 1}, as a gather:
-/// `in[j] = Σ_k t[k+1]·out[j−k]` over valid `j−k`, plus the clamped taps at
-/// the two ends. `at(i)` reads `out[i]`.
-#[inline]
-fn adj3_at(t: [f32; 3], n: usize, j: usize, at: impl Fn(usize) -> f32) -> f32 {
-    let mut s = t[1] * at(j);
-    if j + 1 < n {
-        s += t[0] * at(j + 1); // i = j+1 with k = -1
-    }
-    if j >= 1 {
-        s += t[2] * at(j - 1); // i = j-1 with k = +1
-    }
-    if j == 0 {
-        s += t[0] * at(0); // i = 0, k = -1 clamped to 0
-    }
-    if j == n - 1 {
-        s += t[2] * at(n - 1); // i = n-1, k = +1 clamped to n-1
-    }
-    s
-}
+const KX: [[f32; 3]; 3] = [[-1.0, 0.0, 1.0], [-2.0, 0.0, 2.0], [-1.0, 0.0, 1.0]];
+const KY: [[f32; 3]; 3] = [[-1.0, -2.0, -1.0], [0.0, 0.0, 0.0], [1.0, 2.0, 1.0]];
 
-/// Applies the adjoint of a vertical then horizontal 3-tap filter pair:
-/// returns `H_hᵀ(V_tᵀ(g))`, where the forward is `V_t(H_h(I))`.
-fn adj_separable(g: &[f32], w: usize, h: usize, vt: [f32; 3], ht: [f32; 3]) -> Vec<f32> {
-    let mut tmp = vec![0.0f32; w * h];
-    tmp.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
-        for (x, o) in out.iter_mut().enumerate() {
-            *o = adj3_at(vt, h, y, |i| g[i * w + x]);
+/// Adds the adjoint of [`sobel`] at the listed pixels into `out`:
+/// for each `(p, ∂L/∂Gx(p), ∂L/∂Gy(p))`, every tap `(dx, dy)` adds
+/// `KX·gx + KY·gy` to the (replicate-clamped) pixel it read. Pixels are
+/// processed in the order given, so the result is deterministic; the cost
+/// is 9 updates per listed pixel, independent of how many are zero.
+pub fn sobel_adjoint_scatter(
+    points: impl IntoIterator<Item = (usize, f32, f32)>,
+    w: usize,
+    h: usize,
+    out: &mut [f32],
+) {
+    for (p, gx, gy) in points {
+        let (x, y) = (p % w, p / w);
+        let xs = [x.saturating_sub(1), x, (x + 1).min(w - 1)];
+        let ys = [y.saturating_sub(1), y, (y + 1).min(h - 1)];
+        for (j, &yy) in ys.iter().enumerate() {
+            for (i, &xx) in xs.iter().enumerate() {
+                out[yy * w + xx] += KX[j][i] * gx + KY[j][i] * gy;
+            }
         }
-    });
-    let mut dst = vec![0.0f32; w * h];
-    dst.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
-        let row = &tmp[y * w..(y + 1) * w];
-        for (x, o) in out.iter_mut().enumerate() {
-            *o = adj3_at(ht, w, x, |i| row[i]);
-        }
-    });
-    dst
+    }
 }
 
-const SMOOTH: [f32; 3] = [1.0, 2.0, 1.0];
-const DIFF: [f32; 3] = [-1.0, 0.0, 1.0];
-
-/// `∂L/∂I` from `∂L/∂Gx` and `∂L/∂Gy` (the adjoint of [`sobel`]).
-/// `Gx = V_smooth(H_diff(I))` and `Gy = V_diff(H_smooth(I))`, each factor
-/// with replicate padding, so the adjoint is the sum of the reversed chains.
+/// `∂L/∂I` from dense `∂L/∂Gx` and `∂L/∂Gy` (the adjoint of [`sobel`]).
 pub fn sobel_adjoint(gx: &[f32], gy: &[f32], w: usize, h: usize) -> Vec<f32> {
-    if w == 0 || h == 0 {
-        return Vec::new();
+    let mut out = vec![0.0f32; w * h];
+    if w > 0 && h > 0 {
+        sobel_adjoint_scatter((0..w * h).map(|p| (p, gx[p], gy[p])), w, h, &mut out);
     }
-    let a = adj_separable(gx, w, h, SMOOTH, DIFF);
-    let b = adj_separable(gy, w, h, DIFF, SMOOTH);
-    a.into_iter().zip(b).map(|(u, v)| u + v).collect()
+    out
+}
+
+/// Sobel responses of one pixel (same arithmetic as [`sobel_row`]).
+#[inline]
+fn sobel_at(src: &[f32], w: usize, h: usize, x: usize, y: usize) -> (f32, f32) {
+    let row = |yy: usize| &src[yy * w..(yy + 1) * w];
+    let (r0, r1, r2) = (row(y.saturating_sub(1)), row(y), row((y + 1).min(h - 1)));
+    let (xl, xr) = (x.saturating_sub(1), (x + 1).min(w - 1));
+    (
+        (r0[xr] - r0[xl]) + 2.0 * (r1[xr] - r1[xl]) + (r2[xr] - r2[xl]),
+        (r2[xl] + 2.0 * r2[x] + r2[xr]) - (r0[xl] + 2.0 * r0[x] + r0[xr]),
+    )
 }
 
 /// Sobel magnitude `E = sqrt(Gx² + Gy² + ε)`. ε > 0 keeps `E` differentiable
@@ -140,20 +139,27 @@ pub fn channel_max_edges(img: &Image, eps: f32) -> ChannelMaxEdges {
         .zip(out.gy.par_chunks_mut(w))
         .enumerate()
         .for_each(|(y, (((rm, rc), rx), ry))| {
+            // Compare q = Gx² + Gy² + ε (sqrt is monotone); only a strictly
+            // larger q replaces the best, so ties go to the lowest channel.
             let mut tx = vec![0.0f32; w];
             let mut ty = vec![0.0f32; w];
             rm.fill(f32::NEG_INFINITY);
             for c in 0..img.channels {
                 sobel_row(img.plane(c), w, h, y, &mut tx, &mut ty);
+                let cc = c as u32;
                 for x in 0..w {
-                    let e = magnitude(tx[x], ty[x], eps);
-                    if e > rm[x] {
-                        rm[x] = e;
-                        rc[x] = c as u32;
-                        rx[x] = tx[x];
-                        ry[x] = ty[x];
-                    }
+                    let q = tx[x] * tx[x] + ty[x] * ty[x] + eps;
+                    let better = q > rm[x];
+                    rm[x] = if better { q } else { rm[x] };
+                    rc[x] = if better { cc } else { rc[x] };
                 }
+            }
+            // Responses of the winning channel, recomputed once per pixel.
+            for x in 0..w {
+                let plane = img.plane(rc[x] as usize);
+                let (gx, gy) = sobel_at(plane, w, h, x, y);
+                (rx[x], ry[x]) = (gx, gy);
+                rm[x] = rm[x].sqrt();
             }
         });
     out
@@ -193,7 +199,11 @@ pub(crate) fn edge_term(
 ) -> EdgeTerm {
     let (w, h, n) = (depth.width, depth.height, depth.plane_len());
     let (dgx, dgy) = sobel(&depth.data, w, h);
-    let ed: Vec<f32> = dgx.iter().zip(&dgy).map(|(&a, &b)| magnitude(a, b, eps)).collect();
+    let ed: Vec<f32> = dgx
+        .iter()
+        .zip(&dgy)
+        .map(|(&a, &b)| magnitude(a, b, eps))
+        .collect();
     // First pixel holding the maximum (strict comparison, row-major order).
     let (mut arg, mut emax) = (0usize, 0.0f32);
     for (p, &e) in ed.iter().enumerate() {
@@ -228,25 +238,19 @@ pub(crate) fn edge_term(
         if n == 0 {
             return g;
         }
+        // Pixels whose arg-max channel receives a gradient, bucketed by
+        // channel in pixel order (each channel's scatter is then sequential).
+        let mut buckets: Vec<Vec<(usize, f32, f32)>> = vec![Vec::new(); source.channels];
+        for p in (0..n).filter(|_| source.channels > 0) {
+            if hinge[p] > 0.0 {
+                let k = coef * hinge[p] / sem.magnitude[p];
+                buckets[sem.channel[p] as usize].push((p, k * sem.gx[p], k * sem.gy[p]));
+            }
+        }
         g.data
             .par_chunks_mut(n)
-            .enumerate()
-            .for_each(|(c, plane)| {
-                let c = c as u32;
-                if !sem.channel.iter().any(|&k| k == c) {
-                    return; // never the arg-max: no gradient
-                }
-                let mut gx = vec![0.0f32; n];
-                let mut gy = vec![0.0f32; n];
-                for p in 0..n {
-                    if sem.channel[p] == c && hinge[p] > 0.0 {
-                        let k = coef * hinge[p] / sem.magnitude[p];
-                        gx[p] = k * sem.gx[p];
-                        gy[p] = k * sem.gy[p];
-                    }
-                }
-                plane.copy_from_slice(&sobel_adjoint(&gx, &gy, w, h));
-            });
+            .zip(buckets.into_par_iter())
+            .for_each(|(plane, pts)| sobel_adjoint_scatter(pts, w, h, plane));
         g
     });
     let grad_depth = (want_grad && depth_grad && n > 0).then(|| {
@@ -299,7 +303,10 @@ mod tests {
             .sum();
         let at = sobel_adjoint(&gx, &gy, w, h);
         let rhs: f64 = (0..w * h).map(|i| (x[i] * at[i]) as f64).sum();
-        assert!((lhs - rhs).abs() < 1e-4 * lhs.abs().max(1.0), "{lhs} vs {rhs}");
+        assert!(
+            (lhs - rhs).abs() < 1e-4 * lhs.abs().max(1.0),
+            "{lhs} vs {rhs}"
+        );
     }
 
     #[test]
