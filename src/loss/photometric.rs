@@ -123,9 +123,19 @@ pub fn ssim_window() -> [f32; 2 * SSIM_RADIUS + 1] {
 /// "Same"-size separable Gaussian filter with zero padding (the 3DGS
 /// `F.conv2d(padding=5)`). The window is symmetric, so this operator is its
 /// own adjoint, which the SSIM backward relies on.
-fn blur(src: &[f32], w: usize, h: usize, g: &[f32; 2 * SSIM_RADIUS + 1]) -> Vec<f32> {
+/// `tmp` and `dst` are caller-owned `w·h` buffers (reused across calls to
+/// avoid page-faulting fresh allocations); both are overwritten.
+fn blur_into(
+    src: &[f32],
+    w: usize,
+    h: usize,
+    g: &[f32; 2 * SSIM_RADIUS + 1],
+    tmp: &mut [f32],
+    dst: &mut [f32],
+) {
     let r = SSIM_RADIUS as isize;
-    let mut tmp = vec![0.0f32; w * h];
+    tmp.fill(0.0);
+    dst.fill(0.0);
     // Horizontal pass: one axpy per tap over the x-range where x+o is inside.
     tmp.par_chunks_mut(w)
         .zip(src.par_chunks(w))
@@ -143,7 +153,7 @@ fn blur(src: &[f32], w: usize, h: usize, g: &[f32; 2 * SSIM_RADIUS + 1]) -> Vec<
                 }
             }
         });
-    let mut dst = vec![0.0f32; w * h];
+    let tmp = &*tmp;
     // Vertical pass: output row y accumulates input rows y+o in tap order.
     dst.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
         for (k, &gk) in g.iter().enumerate() {
@@ -157,7 +167,6 @@ fn blur(src: &[f32], w: usize, h: usize, g: &[f32; 2 * SSIM_RADIUS + 1]) -> Vec<
             }
         }
     });
-    dst
 }
 
 /// Mean SSIM over all channels and pixels (11×11 Gaussian window, σ = 1.5,
@@ -185,20 +194,22 @@ pub fn ssim(pred: &Image, target: &Image) -> Result<(f64, Image)> {
     let scale = (1.0 / (n * pred.channels) as f64) as f32;
     let mut grad = Image::zeros(w, h, pred.channels);
     let mut total = 0.0f64;
+    // Work planes, allocated once for all channels.
+    let mut bufs: Vec<Vec<f32>> = (0..12).map(|_| vec![0.0f32; n]).collect();
+    let [tmp, xx, yy, xy, mx, my, exx, eyy, exy, da, db, dc] = &mut bufs[..] else {
+        unreachable!("12 buffers allocated above")
+    };
     for c in 0..pred.channels {
         let (x, y) = (pred.plane(c), target.plane(c));
-        let xx: Vec<f32> = x.iter().map(|v| v * v).collect();
-        let yy: Vec<f32> = y.iter().map(|v| v * v).collect();
-        let xy: Vec<f32> = x.iter().zip(y).map(|(a, b)| a * b).collect();
-        let (mx, my) = (blur(x, w, h, &g), blur(y, w, h, &g));
-        let (exx, eyy, exy) = (
-            blur(&xx, w, h, &g),
-            blur(&yy, w, h, &g),
-            blur(&xy, w, h, &g),
-        );
-        let mut da = vec![0.0f32; n];
-        let mut db = vec![0.0f32; n];
-        let mut dc = vec![0.0f32; n];
+        for i in 0..n {
+            (xx[i], yy[i], xy[i]) = (x[i] * x[i], y[i] * y[i], x[i] * y[i]);
+        }
+        blur_into(x, w, h, &g, tmp, mx);
+        blur_into(y, w, h, &g, tmp, my);
+        blur_into(xx, w, h, &g, tmp, exx);
+        blur_into(yy, w, h, &g, tmp, eyy);
+        blur_into(xy, w, h, &g, tmp, exy);
+        let (mx, my, exx, eyy, exy) = (&*mx, &*my, &*exx, &*eyy, &*exy);
         let row_sums: Vec<f64> = da
             .par_chunks_mut(w)
             .zip(db.par_chunks_mut(w))
@@ -233,11 +244,12 @@ pub fn ssim(pred: &Image, target: &Image) -> Result<(f64, Image)> {
             })
             .collect();
         total += row_sums.iter().sum::<f64>();
-        let (ga, gb, gc) = (
-            blur(&da, w, h, &g),
-            blur(&db, w, h, &g),
-            blur(&dc, w, h, &g),
-        );
+        // The product planes are free now: reuse them for the blurred partials.
+        let (ga, gb, gc) = (&mut *xx, &mut *yy, &mut *xy);
+        blur_into(da, w, h, &g, tmp, ga);
+        blur_into(db, w, h, &g, tmp, gb);
+        blur_into(dc, w, h, &g, tmp, gc);
+        let (ga, gb, gc) = (&*ga, &*gb, &*gc);
         grad.plane_mut(c)
             .par_chunks_mut(w)
             .enumerate()
