@@ -121,15 +121,16 @@ pub(crate) fn fidelity(
                 let s = srow(k);
                 match g_row.as_mut() {
                     Some(g) => {
-                        for x in 0..w {
-                            let e = exp_nonpos(s[x] - mx[x]);
-                            sum[x] += e;
-                            g[k][x] = e;
+                        let it = s.iter().zip(&mx).zip(sum.iter_mut()).zip(g[k].iter_mut());
+                        for (((&sv, &m), su), gv) in it {
+                            let e = exp_nonpos(sv - m);
+                            *su += e;
+                            *gv = e;
                         }
                     }
                     None => {
-                        for x in 0..w {
-                            sum[x] += exp_nonpos(s[x] - mx[x]);
+                        for ((&sv, &m), su) in s.iter().zip(&mx).zip(sum.iter_mut()) {
+                            *su += exp_nonpos(sv - m);
                         }
                     }
                 }
@@ -152,15 +153,16 @@ pub(crate) fn fidelity(
                     }
                 }
                 let inv_sum: Vec<f32> = sum.iter().map(|s| 1.0 / s).collect();
+                let scale: Vec<f32> = inv_sum.iter().zip(&coef).map(|(a, b)| a * b).collect();
                 for k in 0..c {
                     let gk = &mut g[k];
                     if let Some(p) = p_row.as_mut() {
-                        for x in 0..w {
-                            p[k][x] = gk[x] * inv_sum[x];
+                        for ((pv, &gv), &is) in p[k].iter_mut().zip(gk.iter()).zip(&inv_sum) {
+                            *pv = gv * is;
                         }
                     }
-                    for x in 0..w {
-                        gk[x] *= inv_sum[x] * coef[x];
+                    for (gv, &sc) in gk.iter_mut().zip(&scale) {
+                        *gv *= sc;
                     }
                 }
                 for x in 0..w {
@@ -171,9 +173,9 @@ pub(crate) fn fidelity(
                 }
             } else if let Some(p) = p_row.as_mut() {
                 for (k, pk) in p.iter_mut().enumerate() {
-                    let s = srow(k);
-                    for x in 0..w {
-                        pk[x] = exp_nonpos(s[x] - mx[x]) / sum[x];
+                    let it = pk.iter_mut().zip(srow(k)).zip(&mx).zip(&sum);
+                    for (((pv, &sv), &m), &su) in it {
+                        *pv = exp_nonpos(sv - m) / su;
                     }
                 }
             }
@@ -205,8 +207,8 @@ pub(crate) fn softmax_backward_add(probs: &Image, grad_probs: &Image, grad: &mut
         }
         for (k, gk) in g.iter_mut().enumerate() {
             let (pk, qk) = (row(probs, k), row(grad_probs, k));
-            for x in 0..w {
-                gk[x] += pk[x] * (qk[x] - dot[x]);
+            for (((gv, &p), &q), &d) in gk.iter_mut().zip(pk).zip(qk).zip(&dot) {
+                *gv += p * (q - d);
             }
         }
     });

@@ -42,9 +42,15 @@ fn sobel_row(src: &[f32], w: usize, h: usize, y: usize, rx: &mut [f32], ry: &mut
             (r2[xl] + 2.0 * r2[x] + r2[xr]) - (r0[xl] + 2.0 * r0[x] + r0[xr]),
         )
     };
-    // Interior without clamping (vectorisable), then the two border columns.
-    for x in 1..w.saturating_sub(1) {
-        (rx[x], ry[x]) = at(x, x - 1, x + 1);
+    // Interior without clamping (windows keep it free of bounds checks and
+    // vectorisable), then the two border columns.
+    if w >= 3 {
+        let it = (r0.windows(3).zip(r1.windows(3)).zip(r2.windows(3)))
+            .zip(rx[1..w - 1].iter_mut().zip(ry[1..w - 1].iter_mut()));
+        for (((a, b), c), (ox, oy)) in it {
+            *ox = (a[2] - a[0]) + 2.0 * (b[2] - b[0]) + (c[2] - c[0]);
+            *oy = (c[0] + 2.0 * c[1] + c[2]) - (a[0] + 2.0 * a[1] + a[2]);
+        }
     }
     for x in [0, w - 1] {
         (rx[x], ry[x]) = at(x, x.saturating_sub(1), (x + 1).min(w - 1));
@@ -147,11 +153,12 @@ pub fn channel_max_edges(img: &Image, eps: f32) -> ChannelMaxEdges {
             for c in 0..img.channels {
                 sobel_row(img.plane(c), w, h, y, &mut tx, &mut ty);
                 let cc = c as u32;
-                for x in 0..w {
-                    let q = tx[x] * tx[x] + ty[x] * ty[x] + eps;
-                    let better = q > rm[x];
-                    rm[x] = if better { q } else { rm[x] };
-                    rc[x] = if better { cc } else { rc[x] };
+                let it = rm.iter_mut().zip(rc.iter_mut()).zip(&tx).zip(&ty);
+                for (((m, k), &gx), &gy) in it {
+                    let q = gx * gx + gy * gy + eps;
+                    let better = q > *m;
+                    *m = if better { q } else { *m };
+                    *k = if better { cc } else { *k };
                 }
             }
             // Responses of the winning channel, recomputed once per pixel.
