@@ -15,9 +15,15 @@ use rayon::prelude::*;
 /// function of `x`, so results do not depend on threading.
 #[inline(always)]
 pub(crate) fn exp_nonpos(x: f32) -> f32 {
-    let x = x.max(-87.0);
-    // x = n·ln2 + r with |r| ≤ ln2/2; the magic constant rounds to nearest.
-    let n = (x * std::f32::consts::LOG2_E + 12_582_912.0) - 12_582_912.0;
+    // Plain compare-select (not f32::max, whose NaN rule costs extra
+    // instructions); inputs are validated finite.
+    let x = if x < -87.0 { -87.0 } else { x };
+    // x = n·ln2 + r with |r| ≤ ln2/2. Adding 1.5·2²³ rounds to nearest and
+    // leaves n in the low mantissa bits, which gives the integer for free.
+    const MAGIC: f32 = 12_582_912.0;
+    let big = x * std::f32::consts::LOG2_E + MAGIC;
+    let n = big - MAGIC;
+    let ni = big.to_bits() as i32 - MAGIC.to_bits() as i32;
     let r = x - n * 0.693_145_75 - n * 1.428_606_8e-6;
     let p = 1.0
         + r * (1.0
@@ -25,7 +31,7 @@ pub(crate) fn exp_nonpos(x: f32) -> f32 {
                 + r * (1.0 / 6.0
                     + r * (1.0 / 24.0
                         + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
-    p * f32::from_bits(((n as i32 + 127) as u32) << 23)
+    p * f32::from_bits(((ni + 127) as u32) << 23)
 }
 
 /// Splits planar data into, per row `y`, the `C` mutable row slices
@@ -112,7 +118,7 @@ pub(crate) fn fidelity(
             let mut mx = vec![f32::NEG_INFINITY; w];
             for k in 0..c {
                 for (m, &s) in mx.iter_mut().zip(srow(k)) {
-                    *m = m.max(s);
+                    *m = if s > *m { s } else { *m };
                 }
             }
             // Σ exp(s − max); the exponentials are kept in the gradient rows.
