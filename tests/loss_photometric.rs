@@ -164,7 +164,8 @@ fn ssim_of_constant_images_has_closed_form() {
         Image::filled(w, h, 1, b as f32),
     );
     let (v, _) = ssim(&pa, &pb).unwrap();
-    assert!((v - expect).abs() < 1e-5, "{v} vs {expect}");
+    // f32 moments: σ² = E[x²] − μ² cancels to ~1e-7 against C2 = 9e-4.
+    assert!((v - expect).abs() < 5e-5, "{v} vs {expect}");
     // Interior pixels (W = 1) alone would give (2ab + C1)/(a² + b² + C1).
     let interior = (2.0 * a * b + c1) / (a * a + b * b + c1);
     assert!((v - interior).abs() > 1e-3, "zero padding must matter");
