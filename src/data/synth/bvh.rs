@@ -91,7 +91,7 @@ impl Bvh {
         let t1 = (n.max - o) * inv_d;
         let tn = t0.min(t1).max_element().max(0.0);
         let tf = t0.max(t1).min_element();
-        (tn <= tf && tn < tmax).then_some(tn)
+        (tn <= tf && tn <= tmax).then_some(tn)
     }
 
     /// Closest object hit with `t < tmax`: (t, outward normal, object index).

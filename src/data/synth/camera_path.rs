@@ -3,9 +3,12 @@
 //! Position: a deformed closed ellipse inside the layout's free rectangle,
 //! walked at a constant arc-length speed (`path.speed` metres per frame),
 //! plus a height wave and low-frequency 3D hand jitter (sums of sines with
-//! periods of 3–9 s at 30 fps). Orientation: a yaw that turns steadily at
-//! `path.turn` degrees per frame and wanders, a pitch that looks slightly down
-//! and a small roll. Everything is a smooth function of the frame index, so
+//! periods of 3–9 s at 30 fps). Orientation: the camera looks across the
+//! room, away from its side of the ellipse (so it sees the far walls and the
+//! furniture in front of them rather than a wall at arm's length), with a yaw
+//! that wanders by up to `path.look_wander` degrees, a pitch that looks
+//! slightly down and a small roll. The mean turning rate is then
+//! 360° · speed / perimeter (about 0.6–0.9° per frame for the benchmark rooms). Everything is a smooth function of the frame index, so
 //! velocities and accelerations are bounded. Every position is checked to
 //! keep `path.margin` metres from walls and furniture bounding boxes.
 
@@ -29,7 +32,7 @@ pub fn camera_to_room(
     let mut phase = || rng.random_range(0.0..TAU);
     let [x0, y0, x1, y1] = scene.free.map(f64::from);
     let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
-    let (a, b) = (0.38 * (x1 - x0), 0.38 * (y1 - y0));
+    let (a, b) = (0.42 * (x1 - x0), 0.42 * (y1 - y0));
     let (p1, p2, p3) = (phase(), phase(), phase());
     let curve = |s: f64| {
         DVec3::new(
@@ -59,17 +62,16 @@ pub fn camera_to_room(
     };
     let jit_ph: Vec<f64> = (0..9).map(|_| rng.random_range(0.0..TAU)).collect();
     let ang_ph: Vec<f64> = (0..5).map(|_| rng.random_range(0.0..TAU)).collect();
-    let yaw0 = rng.random_range(0.0..TAU);
-    let dir = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
     let periods = [97.0, 157.0, 263.0];
     let weights = [0.5, 0.3, 0.2];
-    let (speed, turn) = (cfg.speed as f64, (cfg.turn as f64).to_radians());
+    let (speed, wander) = (cfg.speed as f64, (cfg.look_wander as f64).to_radians());
     let (height, jitter, margin) = (cfg.height as f64, cfg.jitter as f64, cfg.margin as f64);
 
     let mut out = Vec::with_capacity(frames);
     for i in 0..frames {
         let t = i as f64;
-        let mut p = curve(param_at(start + speed * t));
+        let dist = start + speed * t;
+        let mut p = curve(param_at(dist));
         p.z += height;
         for axis in 0..3 {
             let mut j = 0.0;
@@ -78,10 +80,13 @@ pub fn camera_to_room(
             }
             p[axis] += jitter * j;
         }
-        let yaw = yaw0
-            + dir * turn * t
-            + 15f64.to_radians() * (TAU * t / 240.0 + ang_ph[0]).sin()
-            + 5f64.to_radians() * (TAU * t / 97.0 + ang_ph[1]).sin();
+        // Looking back across the ellipse, at the angle of the walked arc-length
+        // fraction (not the curve parameter) so the turn rate is constant.
+        let away = TAU * (dist / total) + std::f64::consts::PI;
+        let yaw = away
+            + wander
+                * (0.75 * (TAU * t / 300.0 + ang_ph[0]).sin()
+                    + 0.25 * (TAU * t / 150.0 + ang_ph[1]).sin());
         let pitch = -0.15
             + 0.12 * (TAU * t / 311.0 + ang_ph[2]).sin()
             + 0.03 * (TAU * t / 83.0 + ang_ph[3]).sin();

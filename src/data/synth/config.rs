@@ -94,9 +94,10 @@ pub struct PathConfig {
     /// Mean camera speed, metres per frame (Replica: ~0.01–0.02).
     #[serde(default = "d_speed")]
     pub speed: f32,
-    /// Mean turning rate of the viewing direction, degrees per frame.
-    #[serde(default = "d_turn")]
-    pub turn: f32,
+    /// Largest deviation (degrees) of the viewing direction from "across the
+    /// room"; it wanders smoothly with periods of 3–8 s.
+    #[serde(default = "d_wander")]
+    pub look_wander: f32,
     /// Mean camera height above the floor, metres.
     #[serde(default = "d_height")]
     pub height: f32,
@@ -192,10 +193,10 @@ fn d_ambient() -> f32 {
     0.35
 }
 fn d_speed() -> f32 {
-    0.015
+    0.012
 }
-fn d_turn() -> f32 {
-    0.5
+fn d_wander() -> f32 {
+    25.0
 }
 fn d_height() -> f32 {
     1.4
@@ -251,7 +252,7 @@ impl Default for PathConfig {
     fn default() -> Self {
         Self {
             speed: d_speed(),
-            turn: d_turn(),
+            look_wander: d_wander(),
             height: d_height(),
             jitter: d_jitter_m(),
             margin: d_margin(),
@@ -376,7 +377,7 @@ impl SynthConfig {
         finite_in("scene.ambient", s.ambient, 0.0, 1.0)?;
         let p = &self.path;
         finite_in("path.speed", p.speed, 0.0, 0.2)?;
-        finite_in("path.turn", p.turn, 0.0, 10.0)?;
+        finite_in("path.look_wander", p.look_wander, 0.0, 180.0)?;
         finite_in("path.height", p.height, 0.5, s.size[2] - 0.3)?;
         finite_in("path.jitter", p.jitter, 0.0, 0.2)?;
         finite_in("path.margin", p.margin, 0.05, 1.0)?;

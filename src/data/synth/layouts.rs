@@ -74,7 +74,7 @@ pub fn build(layout: Layout, size: [f32; 3], jitter: f32, ambient: f32, seed: u6
             ),
         ),
         Layout::Kitchen => (
-            mat([0.88, 0.86, 0.78], [0.72, 0.70, 0.62], Noise { scale: 0.3 }),
+            mat([0.90, 0.88, 0.80], [0.64, 0.62, 0.54], Noise { scale: 0.2 }),
             mat(
                 [0.85, 0.85, 0.82],
                 [0.25, 0.27, 0.30],
@@ -416,7 +416,7 @@ fn office(b: &mut Builder, sx: f32, sy: f32) -> [f32; 4] {
         Noise { scale: 0.04 },
     );
     b.floor_lamp(sx - 0.35, sy - 0.35, metal, shade);
-    [1.2, 1.6, sx - 1.2, sy - 2.2]
+    [1.2, 1.6, sx - 1.2, sy - 1.5]
 }
 
 fn bedroom(b: &mut Builder, sx: f32, sy: f32) -> [f32; 4] {
