@@ -112,9 +112,7 @@ impl Bvh {
         // against the current best, not re-intersected.
         let mut stack = [(0u32, 0.0f32); 64];
         let mut sp = 0usize;
-        let Some(t0) = Self::enter(&self.nodes[0], o, inv_d, best_t) else {
-            return None;
-        };
+        let t0 = Self::enter(&self.nodes[0], o, inv_d, best_t)?;
         stack[sp] = (0, t0);
         sp += 1;
         while sp > 0 {

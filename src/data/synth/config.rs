@@ -482,6 +482,15 @@ fn toml_error(e: toml::de::Error, text: &str) -> Error {
             _ => k,
         }
     };
+    // A missing field is reported at its table: name the field inside it.
+    let key = match msg
+        .strip_prefix("missing field `")
+        .and_then(|r| r.split('`').next())
+    {
+        Some(field) if line.starts_with('[') => format!("{key}.{field}"),
+        Some(field) => field.to_string(),
+        None => key,
+    };
     let key = if key.is_empty() {
         "toml".to_string()
     } else {

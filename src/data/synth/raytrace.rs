@@ -14,6 +14,9 @@ use crate::img::{Image, LabelMap};
 use glam::Vec3;
 use rayon::prelude::*;
 
+/// One rendered row: colour, depth, labels.
+type Row = (Vec<[f32; 3]>, Vec<f32>, Vec<u16>);
+
 /// Noise-free images of one view.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Rendered {
@@ -57,7 +60,7 @@ pub fn render(scene: &Scene, k: &Intrinsics, pose_rc: &Pose, ss: usize) -> Rende
     } else {
         Vec::new()
     };
-    let rows: Vec<(Vec<[f32; 3]>, Vec<f32>, Vec<u16>)> = (0..h)
+    let rows: Vec<Row> = (0..h)
         .into_par_iter()
         .map(|y| {
             let mut col = Vec::with_capacity(w);
@@ -101,9 +104,9 @@ pub fn render(scene: &Scene, k: &Intrinsics, pose_rc: &Pose, ss: usize) -> Rende
     let mut labels = LabelMap::zeros(w, h);
     for (y, (col, dep, lab)) in rows.into_iter().enumerate() {
         let base = y * w;
-        for x in 0..w {
-            for c in 0..3 {
-                color.data[c * n + base + x] = col[x][c];
+        for (x, rgb) in col.iter().enumerate() {
+            for (c, v) in rgb.iter().enumerate() {
+                color.data[c * n + base + x] = *v;
             }
         }
         depth.data[base..base + w].copy_from_slice(&dep);
