@@ -146,7 +146,8 @@ pub struct SensorConfig {
 #[serde(deny_unknown_fields)]
 pub struct CorruptionConfig {
     /// Depth jump (metres) between neighbours that counts as an occlusion edge
-    /// for bleeding types (a) and (b).
+    /// for bleeding types (a) and (b), at depths up to 1 m; beyond, it scales
+    /// with depth (`edge_threshold · z`).
     #[serde(default = "d_edge")]
     pub edge_threshold: f32,
     /// (a) A nearer object's label spreads this many pixels onto the surface behind it; 0 = off.

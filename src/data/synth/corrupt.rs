@@ -80,8 +80,16 @@ fn nb(x: usize, y: usize, k: usize, w: usize, h: usize) -> Option<usize> {
     }
 }
 
+/// Depth jump that counts as an edge at depth `z`: `thr` up to 1 m, then
+/// growing linearly, so a floor seen at a grazing angle far away (whose
+/// neighbouring pixels differ by ~z²/(f·h)) is not mistaken for an edge.
+#[inline]
+fn edge(thr: f32, z: f32) -> f32 {
+    thr * z.max(1.0)
+}
+
 /// (a): the label of a nearer surface spreads up to `px` pixels onto pixels
-/// whose depth is more than `thr` metres behind that surface.
+/// more than [`edge`]`(thr, depth)` behind that surface.
 pub fn occlusion_bleed(labels: &mut LabelMap, depth: &Image, thr: f32, px: usize, mask: &[bool]) {
     let (w, h) = (labels.width, labels.height);
     let d = depth.plane(0);
@@ -96,7 +104,7 @@ pub fn occlusion_bleed(labels: &mut LabelMap, depth: &Image, thr: f32, px: usize
                 if !mask[i] || d[i] <= 0.0 {
                     continue;
                 }
-                let mut best = src[i].min(d[i] - thr);
+                let mut best = src[i].min(d[i] - edge(thr, d[i]));
                 let mut pick = None;
                 for k in 0..8 {
                     if let Some(j) = nb(x, y, k, w, h) {
@@ -120,7 +128,7 @@ pub fn occlusion_bleed(labels: &mut LabelMap, depth: &Image, thr: f32, px: usize
 
 /// (b): at depth-continuous label boundaries, labels of higher `priority`
 /// spread up to `px` pixels into lower-priority ones, never across a depth
-/// jump larger than `thr`.
+/// jump larger than [`edge`]`(thr, depth)`.
 pub fn surface_bleed(
     labels: &mut LabelMap,
     depth: &Image,
@@ -145,7 +153,7 @@ pub fn surface_bleed(
                 for k in 0..8 {
                     if let Some(j) = nb(x, y, k, w, h) {
                         let l = lab[j];
-                        if l != 0 && (d[j] - d[i]).abs() <= thr && prio(l) > best {
+                        if l != 0 && (d[j] - d[i]).abs() <= edge(thr, d[i]) && prio(l) > best {
                             best = prio(l);
                             nl[i] = l;
                         }
