@@ -84,7 +84,7 @@ fn nb(x: usize, y: usize, k: usize, w: usize, h: usize) -> Option<usize> {
 /// growing linearly, so a floor seen at a grazing angle far away (whose
 /// neighbouring pixels differ by ~z²/(f·h)) is not mistaken for an edge.
 #[inline]
-fn edge(thr: f32, z: f32) -> f32 {
+pub fn edge(thr: f32, z: f32) -> f32 {
     thr * z.max(1.0)
 }
 
