@@ -213,3 +213,42 @@ fn bad_configs_name_the_key() {
     let e = SynthConfig::from_file(Path::new("/nonexistent/x.toml")).unwrap_err();
     assert!(e.to_string().contains("/nonexistent/x.toml"));
 }
+
+#[test]
+fn cli_writes_a_sequence_with_previews() {
+    let dir = tmp("cli");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("tiny.toml");
+    std::fs::write(
+        &cfg,
+        "frames = 40\n[camera]\nwidth = 32\nheight = 24\nfx = 22.0\nfy = 22.0\n\
+         [scene]\nlayout = \"bedroom\"\nsize = [4.5, 4.2, 2.6]\n",
+    )
+    .unwrap();
+    let out = dir.join("seq");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_vcs-slam"))
+        .args(["synth", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .args(["--frames", "31", "--preview"])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    assert!(out.join("results/frame000030.png").exists());
+    assert!(!out.join("results/frame000031.png").exists());
+    assert!(out.join("preview/frame000000.png").exists());
+    assert!(out.join("preview/frame000030.png").exists());
+    // A bad key fails with a message naming it.
+    std::fs::write(&cfg, "[camera]\nwidht = 3\n").unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_vcs-slam"))
+        .args(["synth", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("camera.widht"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
