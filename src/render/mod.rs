@@ -6,10 +6,24 @@
 //! total depth order) → `forward` (front-to-back compositing) and, in
 //! reverse, `backward`.
 
-use crate::Result;
+mod backward;
+mod bin;
+mod forward;
+mod grad;
+mod project;
+
+pub use bin::TILE;
+pub use project::{DILATION, GUARD, NEAR};
+
 use crate::geom::{Intrinsics, Pose};
 use crate::img::Image;
 use crate::map::{GaussianMap, MapGrads};
+use crate::{Error, Result};
+use bin::{Bins, TILE_PIXELS};
+use forward::{R_FEAT, R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_X0, R_X1, R_Y0, R_Y1, TileOut};
+use project::{Cam, Splat};
+use rayon::prelude::*;
+use std::time::Instant;
 
 /// Which output images to produce. Work scales with what is requested.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -84,31 +98,273 @@ pub struct Gradients {
     pub pose: Option<[f64; 6]>,
 }
 
-pub use self::saved::Saved;
+/// Where each requested output lives among a splat record's features.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(crate) struct Layout {
+    pub color: Option<usize>,
+    pub depth: Option<usize>,
+    pub depth2: Option<usize>,
+    pub silhouette: Option<usize>,
+    pub semantics: Option<usize>,
+    pub num_classes: usize,
+    pub nfeat: usize,
+}
 
-mod saved {
-    /// State kept from the forward for the backward (projection, binning,
-    /// final transmittance and last contributor per pixel).
-    #[derive(Clone, Debug, Default)]
-    pub struct Saved {
-        pub(crate) _private: (),
+impl Layout {
+    fn new(req: &RenderRequest, num_classes: usize) -> Self {
+        let mut l = Layout {
+            num_classes,
+            ..Default::default()
+        };
+        let mut n = 0;
+        let mut take = |on: bool, k: usize| {
+            on.then(|| {
+                n += k;
+                n - k
+            })
+        };
+        l.color = take(req.color, 3);
+        l.depth = take(req.depth, 1);
+        l.depth2 = take(req.depth2, 1);
+        l.silhouette = take(req.silhouette, 1);
+        l.semantics = take(req.semantics, num_classes);
+        l.nfeat = n;
+        l
     }
 }
 
+/// Wall-clock seconds spent in each forward stage (for profiling).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ForwardTimings {
+    /// Projection of every Gaussian.
+    pub project: f64,
+    /// Depth sort, tile binning and packing of the per-tile records.
+    pub bin: f64,
+    /// Per-tile compositing and writing the images.
+    pub raster: f64,
+}
+
+/// State kept from the forward for the backward (projection, binning, packed
+/// per-tile splat records, final transmittance and last contributor per
+/// pixel).
+#[derive(Clone, Debug, Default)]
+pub struct Saved {
+    pub(crate) intr: Option<Intrinsics>,
+    pub(crate) pose: Pose,
+    pub(crate) num_gaussians: usize,
+    pub(crate) layout: Layout,
+    /// Gaussian index of each projected (not culled) splat, ascending.
+    pub(crate) ids: Vec<u32>,
+    pub(crate) bins: Bins,
+    pub(crate) stride: usize,
+    pub(crate) records: Vec<f32>,
+    pub(crate) final_t: Vec<f32>,
+    pub(crate) last: Vec<u32>,
+    pub(crate) blends: u64,
+    pub(crate) timings: ForwardTimings,
+}
+
+impl Saved {
+    /// Number of Gaussian–pixel blends the forward performed.
+    pub fn blends(&self) -> u64 {
+        self.blends
+    }
+    /// Number of splat–tile instances after binning.
+    pub fn instances(&self) -> usize {
+        self.bins.inst_splat.len()
+    }
+    /// Number of Gaussians that survived culling.
+    pub fn visible(&self) -> usize {
+        self.ids.len()
+    }
+    /// Final transmittance per pixel (row-major), `1 − silhouette`.
+    pub fn final_transmittance(&self) -> &[f32] {
+        &self.final_t
+    }
+    /// Time spent in each forward stage.
+    pub fn timings(&self) -> ForwardTimings {
+        self.timings
+    }
+}
+
+fn check_inputs(map: &GaussianMap, intr: &Intrinsics, pose_cw: &Pose) -> Result<()> {
+    map.validate()?;
+    intr.validate()?;
+    if !pose_cw.is_finite() {
+        return Err(Error::invalid("render", "pose T_cw is not finite"));
+    }
+    if map.len() >= u32::MAX as usize / 2 {
+        return Err(Error::invalid("render", "too many Gaussians for u32 indices"));
+    }
+    Ok(())
+}
+
 /// Renders `map` seen by a camera with intrinsics `intr` and world-to-camera
-/// pose `pose_cw`.
+/// pose `pose_cw`. Images are `intr.width × intr.height`, background 0, with
+/// pixel centres at integer coordinates; depth images are in metres along the
+/// optical axis. Errors on an invalid map, intrinsics or pose.
 pub fn render(
     map: &GaussianMap,
     intr: &Intrinsics,
     pose_cw: &Pose,
     request: &RenderRequest,
 ) -> Result<(RenderOutput, Saved)> {
-    let _ = (map, intr, pose_cw, request);
-    Err(crate::Error::invalid("render", "rasterizer not built yet"))
+    check_inputs(map, intr, pose_cw)?;
+    let t0 = Instant::now();
+    let cam = Cam::new(intr, pose_cw);
+    let layout = Layout::new(request, map.num_classes);
+    let projected: Vec<(u32, Splat)> = (0..map.len())
+        .into_par_iter()
+        .with_min_len(1024)
+        .filter_map(|i| project::project(map, i, &cam).map(|s| (i as u32, s)))
+        .collect();
+    let (ids, splats): (Vec<u32>, Vec<Splat>) = projected.into_iter().unzip();
+    let t1 = Instant::now();
+    let (w, h) = (intr.width, intr.height);
+    let bins = bin::bin(&splats, w, h);
+    let stride = R_FEAT + layout.nfeat;
+    let records = pack(map, &layout, &ids, &splats, &bins, stride);
+    let t2 = Instant::now();
+    let ntiles = bins.tiles_x * bins.tiles_y;
+    let outs: Vec<TileOut> = (0..ntiles)
+        .into_par_iter()
+        .map(|t| {
+            let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
+            forward::render_tile(
+                &records[a * stride..b * stride],
+                stride,
+                layout.nfeat,
+                (t % bins.tiles_x) * TILE,
+                (t / bins.tiles_x) * TILE,
+                w,
+                h,
+            )
+        })
+        .collect();
+    let mut feats = Image::zeros(w, h, layout.nfeat);
+    let mut final_t = vec![1.0f32; w * h];
+    let mut last = vec![0u32; w * h];
+    let mut blends = 0u64;
+    for (t, o) in outs.iter().enumerate() {
+        let (ox, oy) = ((t % bins.tiles_x) * TILE, (t / bins.tiles_x) * TILE);
+        blends += o.blends;
+        let nx = TILE.min(w - ox);
+        for ly in 0..TILE.min(h - oy) {
+            let dst = (oy + ly) * w + ox;
+            let src = ly * TILE;
+            final_t[dst..dst + nx].copy_from_slice(&o.t[src..src + nx]);
+            last[dst..dst + nx].copy_from_slice(&o.last[src..src + nx]);
+            for ch in 0..layout.nfeat {
+                let s = ch * TILE_PIXELS + src;
+                feats.plane_mut(ch)[dst..dst + nx].copy_from_slice(&o.acc[s..s + nx]);
+            }
+        }
+    }
+    let out = split_outputs(feats, &layout);
+    let t3 = Instant::now();
+    let saved = Saved {
+        intr: Some(*intr),
+        pose: *pose_cw,
+        num_gaussians: map.len(),
+        layout,
+        ids,
+        bins,
+        stride,
+        records,
+        final_t,
+        last,
+        blends,
+        timings: ForwardTimings {
+            project: (t1 - t0).as_secs_f64(),
+            bin: (t2 - t1).as_secs_f64(),
+            raster: (t3 - t2).as_secs_f64(),
+        },
+    };
+    Ok((out, saved))
+}
+
+/// Packs one record per splat instance, contiguous per tile in depth order.
+fn pack(
+    map: &GaussianMap,
+    layout: &Layout,
+    ids: &[u32],
+    splats: &[Splat],
+    bins: &Bins,
+    stride: usize,
+) -> Vec<f32> {
+    let mut records = vec![0.0f32; bins.inst_splat.len() * stride];
+    let c = map.num_classes;
+    records
+        .par_chunks_mut(stride.max(1))
+        .with_min_len(256)
+        .zip(bins.inst_splat.par_iter())
+        .for_each(|(rec, &rank)| {
+            let pos = bins.order[rank as usize] as usize;
+            let s = &splats[pos];
+            let id = ids[pos] as usize;
+            rec[R_PX] = s.px;
+            rec[R_PY] = s.py;
+            rec[R_QA] = s.conic[0];
+            rec[R_QB] = s.conic[1];
+            rec[R_QC] = s.conic[2];
+            rec[R_O] = s.opacity;
+            rec[R_X0] = s.bbox[0] as f32;
+            rec[R_X1] = s.bbox[1] as f32;
+            rec[R_Y0] = s.bbox[2] as f32;
+            rec[R_Y1] = s.bbox[3] as f32;
+            let f = &mut rec[R_FEAT..];
+            if let Some(o) = layout.color {
+                f[o..o + 3].copy_from_slice(&map.colors[3 * id..3 * id + 3]);
+            }
+            if let Some(o) = layout.depth {
+                f[o] = s.z;
+            }
+            if let Some(o) = layout.depth2 {
+                f[o] = s.z * s.z;
+            }
+            if let Some(o) = layout.silhouette {
+                f[o] = 1.0;
+            }
+            if let Some(o) = layout.semantics {
+                f[o..o + c].copy_from_slice(&map.semantics[c * id..c * (id + 1)]);
+            }
+        });
+    records
+}
+
+/// Splits the feature image into the requested outputs.
+fn split_outputs(feats: Image, layout: &Layout) -> RenderOutput {
+    let (w, h) = (feats.width, feats.height);
+    let n = w * h;
+    let take = |off: Option<usize>, k: usize| {
+        off.map(|o| Image {
+            width: w,
+            height: h,
+            channels: k,
+            data: feats.data[o * n..(o + k) * n].to_vec(),
+        })
+    };
+    RenderOutput {
+        color: take(layout.color, 3),
+        depth: take(layout.depth, 1),
+        depth2: take(layout.depth2, 1),
+        silhouette: take(layout.silhouette, 1),
+        semantics: take(layout.semantics, layout.num_classes),
+    }
+}
+
+/// Wall-clock seconds of the backward stages (for profiling).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BackwardTimings {
+    /// Per-tile compositing backward.
+    pub raster: f64,
+    /// Fixed-order reduction per Gaussian and projection backward.
+    pub project: f64,
 }
 
 /// Backward pass: from `∂L/∂image` to the requested gradients. `saved` must
-/// come from [`render`] with the same map, camera and pose.
+/// come from [`render`] with the same map, camera and pose. Every given
+/// upstream image must have been rendered and have the rendered shape.
 pub fn render_backward(
     map: &GaussianMap,
     intr: &Intrinsics,
@@ -117,6 +373,24 @@ pub fn render_backward(
     grads: &ImageGrads,
     want: GradRequest,
 ) -> Result<Gradients> {
-    let _ = (map, intr, pose_cw, saved, grads, want);
-    Err(crate::Error::invalid("render", "rasterizer not built yet"))
+    render_backward_timed(map, intr, pose_cw, saved, grads, want).map(|(g, _)| g)
+}
+
+/// [`render_backward`] that also reports where the time went.
+pub fn render_backward_timed(
+    map: &GaussianMap,
+    intr: &Intrinsics,
+    pose_cw: &Pose,
+    saved: &Saved,
+    grads: &ImageGrads,
+    want: GradRequest,
+) -> Result<(Gradients, BackwardTimings)> {
+    check_inputs(map, intr, pose_cw)?;
+    if saved.intr != Some(*intr) || saved.pose != *pose_cw || saved.num_gaussians != map.len() {
+        return Err(Error::invalid(
+            "render backward",
+            "`saved` comes from a render with another map size, camera or pose",
+        ));
+    }
+    grad::backward(map, intr, pose_cw, saved, grads, want)
 }

@@ -1,0 +1,200 @@
+//! Backward orchestration: check the upstream images, run the per-tile
+//! backward in parallel into per-instance records, reduce each Gaussian's
+//! instances in a fixed (row-major tile) order, then the projection backward
+//! and the f64 pose sum in depth order.
+
+use super::backward::{self, G_FEAT, G_O, G_PX, G_PY, G_QA, G_QB, G_QC, TileIn};
+use super::bin::{TILE, TILE_PIXELS};
+use super::project::{self, Cam, ParamGrad, SplatGrad};
+use super::{BackwardTimings, GradRequest, Gradients, ImageGrads, Saved};
+use crate::geom::{Intrinsics, Pose};
+use crate::img::Image;
+use crate::map::{GaussianMap, MapGrads};
+use crate::{Error, Result};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// One active upstream channel: which record feature it multiplies, and its
+/// plane of `∂L/∂image`.
+struct Active<'a> {
+    feat: usize,
+    plane: &'a [f32],
+}
+
+fn collect_active<'a>(saved: &Saved, grads: &'a ImageGrads) -> Result<Vec<Active<'a>>> {
+    let intr = saved.intr.expect("checked by caller");
+    let (w, h) = (intr.width, intr.height);
+    let l = &saved.layout;
+    let groups: [(&str, &Option<Image>, Option<usize>, usize); 5] = [
+        ("colour", &grads.color, l.color, 3),
+        ("depth", &grads.depth, l.depth, 1),
+        ("depth2", &grads.depth2, l.depth2, 1),
+        ("silhouette", &grads.silhouette, l.silhouette, 1),
+        ("semantics", &grads.semantics, l.semantics, l.num_classes),
+    ];
+    let mut out = Vec::new();
+    for (name, img, off, k) in groups {
+        let Some(img) = img else { continue };
+        let what = format!("{name} gradient image");
+        let Some(off) = off else {
+            return Err(Error::invalid(
+                what,
+                "given, but this image was not rendered (see RenderRequest)",
+            ));
+        };
+        img.check_shape(&what, w, h, k)?;
+        img.check_finite(&what)?;
+        for c in 0..k {
+            out.push(Active {
+                feat: off + c,
+                plane: img.plane(c),
+            });
+        }
+    }
+    Ok(out)
+}
+
+pub(crate) fn backward(
+    map: &GaussianMap,
+    intr: &Intrinsics,
+    pose_cw: &Pose,
+    saved: &Saved,
+    grads: &ImageGrads,
+    want: GradRequest,
+) -> Result<(Gradients, BackwardTimings)> {
+    let active = collect_active(saved, grads)?;
+    let mut result = Gradients {
+        params: want.params.then(|| MapGrads::zeros_like(map)),
+        pose: want.pose.then_some([0.0; 6]),
+    };
+    if (!want.params && !want.pose) || active.is_empty() || saved.ids.is_empty() {
+        return Ok((result, BackwardTimings::default()));
+    }
+    let t0 = Instant::now();
+    let cam = Cam::new(intr, pose_cw);
+    let (w, h) = (intr.width, intr.height);
+    let bins = &saved.bins;
+    let nact = active.len();
+    let gstride = G_FEAT + nact;
+    let feat_idx: Vec<usize> = active.iter().map(|a| a.feat).collect();
+    let ntiles = bins.tiles_x * bins.tiles_y;
+    let mut inst_grads = vec![0.0f32; bins.inst_splat.len() * gstride];
+    // Disjoint per-tile output slices, split in tile order.
+    let mut slices: Vec<&mut [f32]> = Vec::with_capacity(ntiles);
+    let mut rest = &mut inst_grads[..];
+    for t in 0..ntiles {
+        let n = (bins.tile_offsets[t + 1] - bins.tile_offsets[t]) * gstride;
+        let (a, b) = rest.split_at_mut(n);
+        slices.push(a);
+        rest = b;
+    }
+    let stride = saved.stride;
+    slices.into_par_iter().enumerate().for_each(|(t, out)| {
+        let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
+        if a == b {
+            return;
+        }
+        let (ox, oy) = ((t % bins.tiles_x) * TILE, (t / bins.tiles_x) * TILE);
+        let mut g = vec![0.0f32; nact * TILE_PIXELS];
+        let mut t_final = vec![1.0f32; TILE_PIXELS];
+        let mut last = vec![0u32; TILE_PIXELS];
+        let nx = TILE.min(w - ox);
+        for ly in 0..TILE.min(h - oy) {
+            let src = (oy + ly) * w + ox;
+            let dst = ly * TILE;
+            t_final[dst..dst + nx].copy_from_slice(&saved.final_t[src..src + nx]);
+            last[dst..dst + nx].copy_from_slice(&saved.last[src..src + nx]);
+            for (c, act) in active.iter().enumerate() {
+                let d = c * TILE_PIXELS + dst;
+                g[d..d + nx].copy_from_slice(&act.plane[src..src + nx]);
+            }
+        }
+        backward::backward_tile(
+            &TileIn {
+                records: &saved.records[a * stride..b * stride],
+                stride,
+                active: &feat_idx,
+                g: &g,
+                t_final: &t_final,
+                last: &last,
+                ox,
+                oy,
+            },
+            out,
+        );
+    });
+    let t1 = Instant::now();
+    let l = saved.layout;
+    // Per visible splat (depth order): fixed-order sum of its instances, then
+    // the projection backward.
+    let per_splat: Vec<(ParamGrad, Vec<f32>)> = (0..bins.order.len())
+        .into_par_iter()
+        .with_min_len(256)
+        .map(|rank| {
+            let pos = bins.order[rank] as usize;
+            let id = saved.ids[pos] as usize;
+            let mut sum = vec![0.0f32; gstride];
+            for &slot in &bins.splat_slots[bins.splat_offsets[rank]..bins.splat_offsets[rank + 1]]
+            {
+                let r = &inst_grads[slot as usize * gstride..(slot as usize + 1) * gstride];
+                for (s, v) in sum.iter_mut().zip(r) {
+                    *s += v;
+                }
+            }
+            let mut dfeat = vec![0.0f32; l.nfeat];
+            for (c, &fi) in feat_idx.iter().enumerate() {
+                dfeat[fi] = sum[G_FEAT + c];
+            }
+            let z = project::camera_point(map, id, &cam).z;
+            let mut dz = 0.0;
+            if let Some(o) = l.depth {
+                dz += dfeat[o];
+            }
+            if let Some(o) = l.depth2 {
+                dz += 2.0 * z * dfeat[o];
+            }
+            let sg = SplatGrad {
+                px: sum[G_PX],
+                py: sum[G_PY],
+                conic: [sum[G_QA], sum[G_QB], sum[G_QC]],
+                opacity: sum[G_O],
+                z: dz,
+            };
+            (project::project_backward(map, id, &cam, &sg), dfeat)
+        })
+        .collect();
+    if let Some(pg) = result.params.as_mut() {
+        let d = map.scale_kind.dim();
+        let c = map.num_classes;
+        for (rank, (g, dfeat)) in per_splat.iter().enumerate() {
+            let id = saved.ids[bins.order[rank] as usize] as usize;
+            pg.means[3 * id..3 * id + 3].copy_from_slice(&g.mean);
+            pg.log_scales[d * id..d * (id + 1)].copy_from_slice(&g.log_scale[..d]);
+            if d == 3 {
+                pg.quats[4 * id..4 * id + 4].copy_from_slice(&g.quat);
+            }
+            pg.opacity_logits[id] = g.opacity_logit;
+            if let Some(o) = l.color {
+                pg.colors[3 * id..3 * id + 3].copy_from_slice(&dfeat[o..o + 3]);
+            }
+            if let Some(o) = l.semantics {
+                pg.semantics[c * id..c * (id + 1)].copy_from_slice(&dfeat[o..o + c]);
+            }
+        }
+    }
+    if let Some(p) = result.pose.as_mut() {
+        for (g, _) in &per_splat {
+            for k in 0..6 {
+                p[k] += g.pose[k];
+            }
+        }
+    }
+    let t2 = Instant::now();
+    Ok((
+        result,
+        BackwardTimings {
+            raster: (t1 - t0).as_secs_f64(),
+            project: (t2 - t1).as_secs_f64(),
+        },
+    ))
+}
