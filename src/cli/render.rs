@@ -1,9 +1,56 @@
-//! `vcs-slam render`.
+//! `vcs-slam render`: render a PLY map from a camera file.
+
+use std::path::PathBuf;
+use vcs_slam::img::Image;
+use vcs_slam::map::ply::read_ply;
+use vcs_slam::render::{RenderRequest, read_camera_json, render, semantic_argmax};
 
 /// Arguments of `vcs-slam render`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Map file (3DGS binary PLY, semantic logits as sem_* properties).
+    #[arg(long)]
+    pub map: PathBuf,
+    /// Camera JSON: intrinsics and the row-major 4×4 camera-to-world pose.
+    #[arg(long)]
+    pub camera: PathBuf,
+    /// Output directory (created): color.png, depth.exr, silhouette.png, semantic.png.
+    #[arg(long)]
+    pub out: PathBuf,
+}
 
-pub fn main(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`render` is not built yet")
+pub fn main(args: Args) -> anyhow::Result<()> {
+    let map = read_ply(&args.map)?;
+    let (intr, pose_cw) = read_camera_json(&args.camera)?;
+    let req = RenderRequest {
+        semantics: map.num_classes > 0,
+        depth2: false,
+        ..RenderRequest::ALL
+    };
+    let t = std::time::Instant::now();
+    let (out, saved) = render(&map, &intr, &pose_cw, &req)?;
+    let secs = t.elapsed().as_secs_f64();
+    std::fs::create_dir_all(&args.out)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.out.display()))?;
+    let color = out.color.as_ref().expect("requested");
+    vcs_slam::io::write_color_png(&args.out.join("color.png"), color)?;
+    vcs_slam::io::write_exr(&args.out.join("depth.exr"), out.depth.as_ref().expect("requested"), 0)?;
+    let s = out.silhouette.as_ref().expect("requested");
+    let grey = Image::from_vec(s.width, s.height, 3, s.data.repeat(3))?;
+    vcs_slam::io::write_color_png(&args.out.join("silhouette.png"), &grey)?;
+    if let Some(sem) = &out.semantics {
+        vcs_slam::io::write_palette_png(&args.out.join("semantic.png"), &semantic_argmax(sem))?;
+    } else {
+        println!("map has no semantic channels (C = 0): semantic.png not written");
+    }
+    println!(
+        "rendered {} Gaussians ({} visible) at {}x{} in {:.1} ms -> {}",
+        map.len(),
+        saved.visible(),
+        intr.width,
+        intr.height,
+        secs * 1e3,
+        args.out.display()
+    );
+    Ok(())
 }

@@ -8,11 +8,13 @@
 
 mod backward;
 mod bin;
+pub mod camera_file;
 mod forward;
 mod grad;
 mod project;
 
 pub use bin::TILE;
+pub use camera_file::{read_camera_json, semantic_argmax};
 pub use project::{DILATION, GUARD, NEAR};
 
 use crate::geom::{Intrinsics, Pose};
