@@ -8,10 +8,7 @@
 //! in a fixed order, so nothing depends on thread scheduling.
 
 use super::bin::{TILE, TILE_PIXELS};
-use super::forward::{
-    ALPHA_MAX, ALPHA_MIN, R_FEAT, R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_X0, R_X1, R_Y0, R_Y1,
-    exp_neg, sigma,
-};
+use super::forward::{ALPHA_MAX, LANES, R_FEAT, R_Y0, R_Y1, SplatRec, alpha_row, chunk_range};
 
 /// Gradient record of one splat instance: ∂L/∂(px, py, Qa, Qb, Qc, o), then
 /// ∂L/∂feature for each active channel.
@@ -51,85 +48,90 @@ pub(crate) fn backward_tile(inp: &TileIn, out: &mut [f32]) {
         oy,
         ..
     } = *inp;
-    let mut t = inp.t_final.to_vec();
-    let mut gs = vec![0.0f32; TILE_PIXELS];
+    let mut t = [0.0f32; TILE_PIXELS];
+    t.copy_from_slice(inp.t_final);
+    let mut lastf = [0.0f32; TILE_PIXELS];
+    for (d, &v) in lastf.iter_mut().zip(inp.last) {
+        *d = v as f32;
+    }
+    let mut gs = [0.0f32; TILE_PIXELS];
     let kmax = inp.last.iter().copied().max().unwrap_or(0) as usize;
-    let mut dfeat = vec![0.0f32; nact * TILE];
-    let mut gf = [0.0f32; TILE];
-    let mut wrow = [0.0f32; TILE];
-    let mut act = [false; TILE];
-    let mut av = [0.0f32; TILE];
-    let mut ev = [0.0f32; TILE];
+    let mut dfeat = vec![0.0f32; nact * LANES];
+    let mut wrow = [0.0f32; LANES];
+    let mut alpha = [0.0f32; LANES];
+    let mut e = [0.0f32; LANES];
     for k in (0..kmax).rev() {
         let rec = &records[k * stride..(k + 1) * stride];
-        let (px, py) = (rec[R_PX], rec[R_PY]);
-        let (qa, qb, qc, o) = (rec[R_QA], rec[R_QB], rec[R_QC], rec[R_O]);
-        let (bx0, bx1) = (rec[R_X0], rec[R_X1]);
+        let sp = SplatRec::read(rec);
+        let (px, py, qa, qb, qc, o) = (sp.px, sp.py, sp.qa, sp.qb, sp.qc, sp.o);
         let y0 = (rec[R_Y0] as usize).max(oy);
         let y1 = (rec[R_Y1] as usize).min(oy + TILE - 1);
+        let (h0, h1) = chunk_range(rec, ox);
         let feat = &rec[R_FEAT..];
-        let kk = k as u32 + 1;
-        let mut d = [[0.0f32; TILE]; 6];
+        let kk = (k + 1) as f32;
+        let mut d = [[0.0f32; LANES]; 6];
         dfeat.iter_mut().for_each(|v| *v = 0.0);
         let mut touched = false;
         for y in y0..=y1 {
-            let row = (y - oy) * TILE;
             let dy = y as f32 - py;
-            let lr = &inp.last[row..row + TILE];
-            let mut nact_row = 0u32;
-            for l in 0..TILE {
-                let u = (ox + l) as f32;
-                let dx = u - px;
-                let s = sigma(qa, qb, qc, dx, dy);
-                let e = exp_neg(s);
-                let a = (o * e).min(ALPHA_MAX);
-                let on = (kk <= lr[l]) & (u >= bx0) & (u <= bx1) & (s >= 0.0) & (a >= ALPHA_MIN);
-                act[l] = on;
-                av[l] = a;
-                ev[l] = e;
-                nact_row += on as u32;
-            }
-            if nact_row == 0 {
-                continue;
-            }
-            touched = true;
-            gf.iter_mut().for_each(|v| *v = 0.0);
-            for (c, &fi) in active.iter().enumerate() {
-                let f = feat[fi];
-                let gr = &g[c * TILE_PIXELS + row..c * TILE_PIXELS + row + TILE];
-                for l in 0..TILE {
-                    gf[l] += gr[l] * f;
+            for h in h0..=h1 {
+                let base = (y - oy) * TILE + h * LANES;
+                let cx0 = ox + h * LANES;
+                alpha_row(&sp, cx0, y, &mut alpha, &mut e);
+                let lr: &[f32; LANES] = (&lastf[base..base + LANES]).try_into().unwrap();
+                // Active: blended in the forward (valid and not after the last).
+                let mut nact_row = 0u32;
+                for l in 0..LANES {
+                    let on = (alpha[l] > 0.0) & (kk <= lr[l]);
+                    alpha[l] = if on { alpha[l] } else { 0.0 };
+                    nact_row += on as u32;
                 }
-            }
-            let tr = &mut t[row..row + TILE];
-            let gsr = &mut gs[row..row + TILE];
-            for l in 0..TILE {
-                let u = (ox + l) as f32;
-                let dx = u - px;
-                let a = av[l];
-                let om = 1.0 - a;
-                let tk = tr[l] / om;
-                let w = a * tk;
-                let da = tk * gf[l] - gsr[l] / om;
-                let on = act[l];
-                let live = on & (o * ev[l] < ALPHA_MAX);
-                tr[l] = if on { tk } else { tr[l] };
-                gsr[l] += if on { w * gf[l] } else { 0.0 };
-                wrow[l] = if on { w } else { 0.0 };
-                let da = if live { da } else { 0.0 };
-                let ds = -a * da;
-                d[0][l] += -ds * (qa * dx + qb * dy);
-                d[1][l] += -ds * (qc * dy + qb * dx);
-                d[2][l] += ds * 0.5 * dx * dx;
-                d[3][l] += ds * dx * dy;
-                d[4][l] += ds * 0.5 * dy * dy;
-                d[5][l] += ev[l] * da;
-            }
-            for c in 0..nact {
-                let gr = &g[c * TILE_PIXELS + row..c * TILE_PIXELS + row + TILE];
-                let df = &mut dfeat[c * TILE..(c + 1) * TILE];
-                for l in 0..TILE {
-                    df[l] += wrow[l] * gr[l];
+                if nact_row == 0 {
+                    continue;
+                }
+                touched = true;
+                let mut gf = [0.0f32; LANES];
+                for (c, &fi) in active.iter().enumerate() {
+                    let f = feat[fi];
+                    let gr: &[f32; LANES] =
+                        (&g[c * TILE_PIXELS + base..c * TILE_PIXELS + base + LANES]).try_into().unwrap();
+                    for l in 0..LANES {
+                        gf[l] += gr[l] * f;
+                    }
+                }
+                let tr: &mut [f32; LANES] = (&mut t[base..base + LANES]).try_into().unwrap();
+                let gsr: &mut [f32; LANES] = (&mut gs[base..base + LANES]).try_into().unwrap();
+                let u0 = cx0 as f32;
+                for l in 0..LANES {
+                    let dx = u0 + l as f32 - px;
+                    let a = alpha[l];
+                    let on = a > 0.0;
+                    let om = 1.0 - a;
+                    let tk = tr[l] / om;
+                    let w = a * tk;
+                    let da = tk * gf[l] - gsr[l] / om;
+                    // No gradient through the 0.99 clamp.
+                    let live = on & (o * e[l] < ALPHA_MAX);
+                    tr[l] = if on { tk } else { tr[l] };
+                    gsr[l] += if on { w * gf[l] } else { 0.0 };
+                    wrow[l] = if on { w } else { 0.0 };
+                    let da = if live { da } else { 0.0 };
+                    let ds = -a * da;
+                    d[0][l] += -ds * (qa * dx + qb * dy);
+                    d[1][l] += -ds * (qc * dy + qb * dx);
+                    d[2][l] += ds * 0.5 * dx * dx;
+                    d[3][l] += ds * dx * dy;
+                    d[4][l] += ds * 0.5 * dy * dy;
+                    d[5][l] += e[l] * da;
+                }
+                for c in 0..nact {
+                    let gr: &[f32; LANES] =
+                        (&g[c * TILE_PIXELS + base..c * TILE_PIXELS + base + LANES]).try_into().unwrap();
+                    let df: &mut [f32; LANES] =
+                        (&mut dfeat[c * LANES..(c + 1) * LANES]).try_into().unwrap();
+                    for l in 0..LANES {
+                        df[l] += wrow[l] * gr[l];
+                    }
                 }
             }
         }
@@ -142,7 +144,7 @@ pub(crate) fn backward_tile(inp: &TileIn, out: &mut [f32]) {
             o_rec[q] = dq.iter().sum();
         }
         for c in 0..nact {
-            o_rec[G_FEAT + c] = dfeat[c * TILE..(c + 1) * TILE].iter().sum();
+            o_rec[G_FEAT + c] = dfeat[c * LANES..(c + 1) * LANES].iter().sum();
         }
     }
     // Instances after the last contributor of every pixel get zeros.

@@ -27,22 +27,26 @@ pub(crate) const ALPHA_MIN: f32 = 1.0 / 255.0;
 pub(crate) const T_MIN: f32 = 1e-4;
 
 /// `exp(−s)` for `s ≥ 0`, accurate to a few ulp, written with plain
-/// arithmetic (no libm call) so it vectorises on baseline x86-64 and ARM.
-/// `s` is clamped to [0, 30]; beyond that α is far below 1/255 anyway.
+/// arithmetic and bit operations (no libm call, no float→int cast) so it
+/// vectorises on baseline x86-64 and ARM. `s` is clamped to [0, 30]; beyond
+/// that α is far below 1/255 anyway.
 #[inline(always)]
 pub(crate) fn exp_neg(s: f32) -> f32 {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
     const LN2_HI: f32 = 0.693_145_75;
     const LN2_LO: f32 = 1.428_606_8e-6;
-    const MAGIC: f32 = 12_582_912.0; // 1.5·2²³: adding it rounds to an integer
+    // 1.5·2²³: adding it rounds to an integer held in the low mantissa bits.
+    const MAGIC: f32 = 12_582_912.0;
     let x = -s.clamp(0.0, 30.0);
-    let n = (x * LOG2E + MAGIC) - MAGIC;
+    let kf = x * LOG2E + MAGIC;
+    let n = kf - MAGIC;
     let r = x - n * LN2_HI - n * LN2_LO;
     let p = 1.0
         + r * (1.0
             + r * (0.5
                 + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
-    let bits = ((n as i32 + 127) as u32) << 23;
+    // bits(kf) = 0x4B40_0000 + n, so 2ⁿ has bits (n + 127) << 23.
+    let bits = kf.to_bits().wrapping_sub(0x4B40_0000 - 127) << 23;
     f32::from_bits(bits) * p
 }
 
@@ -50,6 +54,68 @@ pub(crate) fn exp_neg(s: f32) -> f32 {
 #[inline(always)]
 pub(crate) fn sigma(qa: f32, qb: f32, qc: f32, dx: f32, dy: f32) -> f32 {
     0.5 * (qa * dx * dx + qc * dy * dy) + qb * dx * dy
+}
+
+/// One splat's parameters as read from its record.
+#[derive(Clone, Copy)]
+pub(crate) struct SplatRec {
+    pub px: f32,
+    pub py: f32,
+    pub qa: f32,
+    pub qb: f32,
+    pub qc: f32,
+    pub o: f32,
+    pub bx0: f32,
+    pub bx1: f32,
+}
+
+impl SplatRec {
+    #[inline(always)]
+    pub fn read(rec: &[f32]) -> Self {
+        Self {
+            px: rec[R_PX],
+            py: rec[R_PY],
+            qa: rec[R_QA],
+            qb: rec[R_QB],
+            qc: rec[R_QC],
+            o: rec[R_O],
+            bx0: rec[R_X0],
+            bx1: rec[R_X1],
+        }
+    }
+}
+
+/// Pixels processed together (half a tile row).
+pub(crate) const LANES: usize = 8;
+
+/// Range of `LANES`-wide chunks of a tile row (tile origin `ox`) that
+/// intersect the splat's pixel box: `h0..=h1`, each chunk starting at
+/// `ox + h * LANES`.
+#[inline(always)]
+pub(crate) fn chunk_range(rec: &[f32], ox: usize) -> (usize, usize) {
+    let x0 = (rec[R_X0] as usize).max(ox);
+    let x1 = (rec[R_X1] as usize).min(ox + TILE - 1);
+    ((x0 - ox) / LANES, (x1 - ox) / LANES)
+}
+
+/// α of one splat for `LANES` pixels of a tile row starting at pixel column
+/// `ox`, row `y`: `alpha[l]` is 0 where the pixel is skipped (outside the
+/// pixel box, σ < 0, α < 1/255), `e[l] = exp(−σ)`. Forward and backward both
+/// call this, so they make bit-identical decisions.
+#[inline(always)]
+pub(crate) fn alpha_row(s: &SplatRec, ox: usize, y: usize, alpha: &mut [f32; LANES], e: &mut [f32; LANES]) {
+    let dy = y as f32 - s.py;
+    let u0 = ox as f32;
+    for l in 0..LANES {
+        let u = u0 + l as f32;
+        let dx = u - s.px;
+        let sg = sigma(s.qa, s.qb, s.qc, dx, dy);
+        let ee = exp_neg(sg);
+        let a = (s.o * ee).min(ALPHA_MAX);
+        let valid = (u >= s.bx0) & (u <= s.bx1) & (sg >= 0.0) & (a >= ALPHA_MIN);
+        alpha[l] = if valid { a } else { 0.0 };
+        e[l] = ee;
+    }
 }
 
 /// Output of one tile: `acc[ch * 256 + p]`, final transmittance, and the
@@ -75,74 +141,86 @@ pub(crate) fn render_tile(
     height: usize,
 ) -> TileOut {
     let mut acc = vec![0.0f32; nfeat * TILE_PIXELS];
-    let mut t = vec![1.0f32; TILE_PIXELS];
-    let mut last = vec![0u32; TILE_PIXELS];
-    // 1 = pixel finished (stopped, or outside the image).
-    let mut done = [0u32; TILE_PIXELS];
-    let mut ndone = 0usize;
-    for (p, d) in done.iter_mut().enumerate() {
+    // A finished pixel (stopped, or outside the image) has T = 0 in `t`, so
+    // it takes no more weight; its real final T is kept in `t_stop`.
+    let mut t = [1.0f32; TILE_PIXELS];
+    let mut t_stop = [0.0f32; TILE_PIXELS];
+    // Last-contributor count as f32 (exact below 2²⁴) keeps the lanes uniform.
+    let mut last = [0.0f32; TILE_PIXELS];
+    for (p, tv) in t.iter_mut().enumerate() {
         if ox + p % TILE >= width || oy + p / TILE >= height {
-            *d = 1;
-            ndone += 1;
+            *tv = 0.0;
         }
     }
     let mut blends = 0u64;
-    let mut wrow = [0.0f32; TILE];
+    let mut wrow = [0.0f32; LANES];
+    let mut alpha = [0.0f32; LANES];
+    let mut e = [0.0f32; LANES];
     let nrec = records.len() / stride.max(1);
     for k in 0..nrec {
-        if ndone == TILE_PIXELS {
+        // Every 16 splats: stop early once every pixel has finished.
+        if k % 16 == 0 && t.iter().all(|&v| v == 0.0) {
             break;
         }
         let rec = &records[k * stride..(k + 1) * stride];
-        let (px, py) = (rec[R_PX], rec[R_PY]);
-        let (qa, qb, qc, o) = (rec[R_QA], rec[R_QB], rec[R_QC], rec[R_O]);
-        let (bx0, bx1) = (rec[R_X0], rec[R_X1]);
+        let sp = SplatRec::read(rec);
         let y0 = (rec[R_Y0] as usize).max(oy);
         let y1 = (rec[R_Y1] as usize).min(oy + TILE - 1);
+        let (h0, h1) = chunk_range(rec, ox);
         let feat = &rec[R_FEAT..R_FEAT + nfeat];
-        let kk = k as u32 + 1;
+        let kk = (k + 1) as f32;
         for y in y0..=y1 {
-            let row = (y - oy) * TILE;
-            let dy = y as f32 - py;
-            let tr = &mut t[row..row + TILE];
-            let dr = &mut done[row..row + TILE];
-            let lr = &mut last[row..row + TILE];
-            let mut nstop = 0u32;
-            let mut nblend = 0u32;
-            for l in 0..TILE {
-                let u = (ox + l) as f32;
-                let dx = u - px;
-                let s = sigma(qa, qb, qc, dx, dy);
-                let a = (o * exp_neg(s)).min(ALPHA_MAX);
-                let tt = tr[l];
-                let nt = tt * (1.0 - a);
-                let valid = (u >= bx0) & (u <= bx1) & (dr[l] == 0) & (s >= 0.0) & (a >= ALPHA_MIN);
-                let stop = valid & (nt < T_MIN);
-                let blend = valid & !(nt < T_MIN);
-                wrow[l] = if blend { a * tt } else { 0.0 };
-                tr[l] = if blend { nt } else { tt };
-                lr[l] = if blend { kk } else { lr[l] };
-                dr[l] |= stop as u32;
-                nstop += stop as u32;
-                nblend += blend as u32;
-            }
-            ndone += nstop as usize;
-            if nblend == 0 {
-                continue;
-            }
-            blends += nblend as u64;
-            for (ch, &f) in feat.iter().enumerate() {
-                let a = &mut acc[ch * TILE_PIXELS + row..ch * TILE_PIXELS + row + TILE];
-                for l in 0..TILE {
-                    a[l] += wrow[l] * f;
+            for h in h0..=h1 {
+                let base = (y - oy) * TILE + h * LANES;
+                alpha_row(&sp, ox + h * LANES, y, &mut alpha, &mut e);
+                let tr: &mut [f32; LANES] = (&mut t[base..base + LANES]).try_into().unwrap();
+                let sr: &mut [f32; LANES] = (&mut t_stop[base..base + LANES]).try_into().unwrap();
+                let lr: &mut [f32; LANES] = (&mut last[base..base + LANES]).try_into().unwrap();
+                for l in 0..LANES {
+                    // a = 0 (skipped) or tt = 0 (finished) give w = 0 and leave
+                    // the pixel as it is; a non-finished pixel has tt ≥ 1e-4.
+                    let tt = tr[l];
+                    let w = alpha[l] * tt;
+                    let nt = tt * (1.0 - alpha[l]);
+                    let keep = nt >= T_MIN;
+                    let hit = w > 0.0;
+                    let stop = hit & !keep;
+                    let blend = hit & keep;
+                    wrow[l] = if keep { w } else { 0.0 };
+                    tr[l] = if keep { nt } else { 0.0 };
+                    sr[l] = if stop { tt } else { sr[l] };
+                    lr[l] = if blend { kk } else { lr[l] };
+                }
+                // Counted outside the lane loop so that it stays vectorised.
+                let nblend = wrow.iter().filter(|&&w| w > 0.0).count();
+                if nblend == 0 {
+                    continue;
+                }
+                blends += nblend as u64;
+                for (ch, &f) in feat.iter().enumerate() {
+                    let o = ch * TILE_PIXELS + base;
+                    let a: &mut [f32; LANES] = (&mut acc[o..o + LANES]).try_into().unwrap();
+                    for l in 0..LANES {
+                        a[l] += wrow[l] * f;
+                    }
                 }
             }
         }
     }
+    let mut t_out = vec![0.0f32; TILE_PIXELS];
+    for p in 0..TILE_PIXELS {
+        t_out[p] = if t[p] > 0.0 { t[p] } else { t_stop[p] };
+    }
+    // Outside-image pixels report T = 1 (nothing rendered there).
+    for (p, tv) in t_out.iter_mut().enumerate() {
+        if ox + p % TILE >= width || oy + p / TILE >= height {
+            *tv = 1.0;
+        }
+    }
     TileOut {
         acc,
-        t,
-        last,
+        t: t_out,
+        last: last.iter().map(|&v| v as u32).collect(),
         blends,
     }
 }
