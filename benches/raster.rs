@@ -144,10 +144,28 @@ fn cases() -> Vec<Case> {
     v
 }
 
+/// CPU seconds used by this process so far (user + system, Linux
+/// `/proc/self/stat`; 0 elsewhere). On a shared machine wall time includes
+/// waiting for a core, CPU time does not.
+fn cpu_seconds() -> f64 {
+    let Ok(s) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    let Some(rest) = s.rsplit(')').next() else {
+        return 0.0;
+    };
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let tick = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    // Fields 14 and 15 of the full line (utime, stime) are 11 and 12 here.
+    (tick(11) + tick(12)) / 100.0
+}
+
 /// Median-of-5 stage breakdown, printed once per case.
 fn breakdown(cs: &[Case]) {
     for cs in cs {
         let mut rows = Vec::new();
+        let cpu0 = cpu_seconds();
+        let wall0 = std::time::Instant::now();
         for _ in 0..5 {
             let t = std::time::Instant::now();
             let (out, saved) = render(&cs.map, &cs.k, &Pose::IDENTITY, &cs.req).unwrap();
@@ -159,12 +177,15 @@ fn breakdown(cs: &[Case]) {
             let ft = saved.timings();
             rows.push((fwd, bwd, ft, bt, saved.blends(), saved.instances(), saved.visible()));
         }
+        let cpu = (cpu_seconds() - cpu0) / 5.0;
+        let wall = wall0.elapsed().as_secs_f64() / 5.0;
         rows.sort_by(|a, b| (a.0 + a.1).partial_cmp(&(b.0 + b.1)).unwrap());
         let (fwd, bwd, ft, bt, blends, inst, vis) = rows[2];
         eprintln!(
             "{}: {} Gaussians, {vis} visible, {inst} tile instances, {blends} blends | forward {:.1} ms \
              (project {:.1}, bin+pack {:.1}, raster {:.1}) = {:.0} M blends/s | backward {:.1} ms \
-             (tiles {:.1}, reduce+project {:.1}) | total {:.1} ms",
+             (tiles {:.1}, reduce+project {:.1}) | total {:.1} ms | mean per fwd+bwd: wall {:.1} ms, \
+             CPU {:.1} ms",
             cs.name,
             cs.map.len(),
             fwd * 1e3,
@@ -175,7 +196,9 @@ fn breakdown(cs: &[Case]) {
             bwd * 1e3,
             bt.raster * 1e3,
             bt.project * 1e3,
-            (fwd + bwd) * 1e3
+            (fwd + bwd) * 1e3,
+            wall * 1e3,
+            cpu * 1e3
         );
     }
 }

@@ -26,7 +26,8 @@ pub(crate) struct TileIn<'a> {
     pub stride: usize,
     /// Feature index (within a record's features) of each active channel.
     pub active: &'a [usize],
-    /// Tile-local upstream gradients `g[c * 256 + p]` of the active channels.
+    /// Tile-local upstream gradients of the active channels, chunk-major:
+    /// pixel `p = chunk·LANES + l`, channel `c` at `g[(chunk·nact + c)·LANES + l]`.
     pub g: &'a [f32],
     pub t_final: &'a [f32],
     pub last: &'a [u32],
@@ -90,31 +91,40 @@ pub(crate) fn backward_tile(inp: &TileIn, out: &mut [f32]) {
                     continue;
                 }
                 touched = true;
-                let mut gf = [0.0f32; LANES];
-                for (c, &fi) in active.iter().enumerate() {
-                    let f = feat[fi];
-                    let gr: &[f32; LANES] =
-                        (&g[c * TILE_PIXELS + base..c * TILE_PIXELS + base + LANES]).try_into().unwrap();
-                    for l in 0..LANES {
-                        gf[l] += gr[l] * f;
-                    }
-                }
                 let tr: &mut [f32; LANES] = (&mut t[base..base + LANES]).try_into().unwrap();
                 let gsr: &mut [f32; LANES] = (&mut gs[base..base + LANES]).try_into().unwrap();
+                let mut tk = [0.0f32; LANES];
+                for l in 0..LANES {
+                    let a = alpha[l];
+                    tk[l] = tr[l] / (1.0 - a);
+                    wrow[l] = if a > 0.0 { a * tk[l] } else { 0.0 };
+                }
+                // One pass over the channels: G·f for ∂L/∂α and w·G for ∂L/∂f.
+                // `g` is chunk-major: the chunk's channels are contiguous.
+                let mut gf = [0.0f32; LANES];
+                let gchunk = &g[(base / LANES) * nact * LANES..(base / LANES + 1) * nact * LANES];
+                for (c, &fi) in active.iter().enumerate() {
+                    let f = feat[fi];
+                    let gr: &[f32; LANES] = (&gchunk[c * LANES..(c + 1) * LANES]).try_into().unwrap();
+                    let df: &mut [f32; LANES] =
+                        (&mut dfeat[c * LANES..(c + 1) * LANES]).try_into().unwrap();
+                    for l in 0..LANES {
+                        gf[l] += gr[l] * f;
+                        df[l] += wrow[l] * gr[l];
+                    }
+                }
                 let u0 = cx0 as f32;
                 for l in 0..LANES {
                     let dx = u0 + l as f32 - px;
                     let a = alpha[l];
                     let on = a > 0.0;
                     let om = 1.0 - a;
-                    let tk = tr[l] / om;
-                    let w = a * tk;
-                    let da = tk * gf[l] - gsr[l] / om;
+                    let w = wrow[l];
+                    let da = tk[l] * gf[l] - gsr[l] / om;
                     // No gradient through the 0.99 clamp.
                     let live = on & (o * e[l] < ALPHA_MAX);
-                    tr[l] = if on { tk } else { tr[l] };
-                    gsr[l] += if on { w * gf[l] } else { 0.0 };
-                    wrow[l] = if on { w } else { 0.0 };
+                    tr[l] = if on { tk[l] } else { tr[l] };
+                    gsr[l] += w * gf[l];
                     let da = if live { da } else { 0.0 };
                     let ds = -a * da;
                     d[0][l] += -ds * (qa * dx + qb * dy);
@@ -123,15 +133,6 @@ pub(crate) fn backward_tile(inp: &TileIn, out: &mut [f32]) {
                     d[3][l] += ds * dx * dy;
                     d[4][l] += ds * 0.5 * dy * dy;
                     d[5][l] += e[l] * da;
-                }
-                for c in 0..nact {
-                    let gr: &[f32; LANES] =
-                        (&g[c * TILE_PIXELS + base..c * TILE_PIXELS + base + LANES]).try_into().unwrap();
-                    let df: &mut [f32; LANES] =
-                        (&mut dfeat[c * LANES..(c + 1) * LANES]).try_into().unwrap();
-                    for l in 0..LANES {
-                        df[l] += wrow[l] * gr[l];
-                    }
                 }
             }
         }

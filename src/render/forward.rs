@@ -197,9 +197,10 @@ pub(crate) fn render_tile(
                     continue;
                 }
                 blends += nblend as u64;
+                // Chunk-major accumulator: this chunk's channels are contiguous.
+                let chunk = &mut acc[(base / LANES) * nfeat * LANES..(base / LANES + 1) * nfeat * LANES];
                 for (ch, &f) in feat.iter().enumerate() {
-                    let o = ch * TILE_PIXELS + base;
-                    let a: &mut [f32; LANES] = (&mut acc[o..o + LANES]).try_into().unwrap();
+                    let a: &mut [f32; LANES] = (&mut chunk[ch * LANES..(ch + 1) * LANES]).try_into().unwrap();
                     for l in 0..LANES {
                         a[l] += wrow[l] * f;
                     }
@@ -217,8 +218,16 @@ pub(crate) fn render_tile(
             *tv = 1.0;
         }
     }
+    // Back to planar `acc[ch * 256 + p]` for the caller.
+    let mut planar = vec![0.0f32; nfeat * TILE_PIXELS];
+    for p in 0..TILE_PIXELS {
+        let (chunk, l) = (p / LANES, p % LANES);
+        for ch in 0..nfeat {
+            planar[ch * TILE_PIXELS + p] = acc[(chunk * nfeat + ch) * LANES + l];
+        }
+    }
     TileOut {
-        acc,
+        acc: planar,
         t: t_out,
         last: last.iter().map(|&v| v as u32).collect(),
         blends,

@@ -5,6 +5,7 @@
 
 use super::backward::{self, G_FEAT, G_O, G_PX, G_PY, G_QA, G_QB, G_QC, TileIn};
 use super::bin::{TILE, TILE_PIXELS};
+use super::forward::LANES;
 use super::project::{self, Cam, ParamGrad, SplatGrad};
 use super::{BackwardTimings, GradRequest, Gradients, ImageGrads, Saved};
 use crate::geom::{Intrinsics, Pose};
@@ -104,9 +105,12 @@ pub(crate) fn backward(
             let dst = ly * TILE;
             t_final[dst..dst + nx].copy_from_slice(&saved.final_t[src..src + nx]);
             last[dst..dst + nx].copy_from_slice(&saved.last[src..src + nx]);
-            for (c, act) in active.iter().enumerate() {
-                let d = c * TILE_PIXELS + dst;
-                g[d..d + nx].copy_from_slice(&act.plane[src..src + nx]);
+            for x in 0..nx {
+                let p = dst + x;
+                let (chunk, l) = (p / LANES, p % LANES);
+                for (c, act) in active.iter().enumerate() {
+                    g[(chunk * nact + c) * LANES + l] = act.plane[src + x];
+                }
             }
         }
         backward::backward_tile(
@@ -130,10 +134,12 @@ pub(crate) fn backward(
     let per_splat: Vec<(ParamGrad, Vec<f32>)> = (0..bins.order.len())
         .into_par_iter()
         .with_min_len(256)
-        .map(|rank| {
+        .map_init(
+            || vec![0.0f32; gstride],
+            |sum, rank| {
             let pos = bins.order[rank] as usize;
             let id = saved.ids[pos] as usize;
-            let mut sum = vec![0.0f32; gstride];
+            sum.iter_mut().for_each(|v| *v = 0.0);
             for &slot in &bins.splat_slots[bins.splat_offsets[rank]..bins.splat_offsets[rank + 1]]
             {
                 let r = &inst_grads[slot as usize * gstride..(slot as usize + 1) * gstride];
@@ -141,17 +147,23 @@ pub(crate) fn backward(
                     *s += v;
                 }
             }
-            let mut dfeat = vec![0.0f32; l.nfeat];
-            for (c, &fi) in feat_idx.iter().enumerate() {
-                dfeat[fi] = sum[G_FEAT + c];
+            // Feature gradients only where a parameter receives them.
+            let mut dfeat = Vec::new();
+            if want.params && (l.color.is_some() || l.semantics.is_some()) {
+                dfeat = vec![0.0f32; l.nfeat];
+                for (c, &fi) in feat_idx.iter().enumerate() {
+                    dfeat[fi] = sum[G_FEAT + c];
+                }
             }
             let z = project::camera_point(map, id, &cam).z;
             let mut dz = 0.0;
-            if let Some(o) = l.depth {
-                dz += dfeat[o];
-            }
-            if let Some(o) = l.depth2 {
-                dz += 2.0 * z * dfeat[o];
+            for (c, &fi) in feat_idx.iter().enumerate() {
+                if l.depth == Some(fi) {
+                    dz += sum[G_FEAT + c];
+                }
+                if l.depth2 == Some(fi) {
+                    dz += 2.0 * z * sum[G_FEAT + c];
+                }
             }
             let sg = SplatGrad {
                 px: sum[G_PX],
@@ -161,7 +173,8 @@ pub(crate) fn backward(
                 z: dz,
             };
             (project::project_backward(map, id, &cam, &sg), dfeat)
-        })
+            },
+        )
         .collect();
     if let Some(pg) = result.params.as_mut() {
         let d = map.scale_kind.dim();
