@@ -36,8 +36,25 @@ pub(crate) struct TileIn<'a> {
 }
 
 /// Writes one gradient record per instance of the tile into `out`
-/// (`G_FEAT + active.len()` floats each).
+/// (`G_FEAT + active.len()` floats each). Like the forward, an AVX2 build of
+/// the same code is used where the CPU has it (same bits: no FMA).
 pub(crate) fn backward_tile(inp: &TileIn, out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { backward_tile_avx2(inp, out) };
+    }
+    backward_tile_impl(inp, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn backward_tile_avx2(inp: &TileIn, out: &mut [f32]) {
+    backward_tile_impl(inp, out)
+}
+
+#[inline(always)]
+fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
     let nact = inp.active.len();
     let gstride = G_FEAT + nact;
     let TileIn {
