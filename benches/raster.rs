@@ -58,11 +58,20 @@ fn room_frame(k: &Intrinsics) -> (Image, Image) {
             let (z, s) = best;
             depth.set(0, u, v, z as f32);
             let p = [d[0] * z, d[1] * z, z];
-            let check = (((p[0] * 4.0).floor() + (p[1] * 4.0).floor() + (p[2] * 4.0).floor()) as i64
+            let check = (((p[0] * 4.0).floor() + (p[1] * 4.0).floor() + (p[2] * 4.0).floor())
+                as i64
                 & 1) as f32;
-            let base = [[0.8, 0.3, 0.3], [0.3, 0.8, 0.3], [0.7, 0.7, 0.7], [0.5, 0.4, 0.3], [0.3, 0.3, 0.8], [0.9, 0.8, 0.2], [0.2, 0.7, 0.8]][s];
-            for c in 0..3 {
-                color.set(c, u, v, base[c] * (0.7 + 0.3 * check));
+            let base = [
+                [0.8, 0.3, 0.3],
+                [0.3, 0.8, 0.3],
+                [0.7, 0.7, 0.7],
+                [0.5, 0.4, 0.3],
+                [0.3, 0.3, 0.8],
+                [0.9, 0.8, 0.2],
+                [0.2, 0.7, 0.8],
+            ][s];
+            for (c, &b) in base.iter().enumerate() {
+                color.set(c, u, v, b * (0.7 + 0.3 * check));
             }
         }
     }
@@ -76,10 +85,21 @@ fn room_map(w: usize, h: usize, count: usize, c: usize) -> (GaussianMap, Intrins
     let k = Intrinsics::new(f, f, (w as f32 - 1.0) / 2.0, (h as f32 - 1.0) / 2.0, w, h).unwrap();
     let (color, depth) = room_frame(&k);
     let mut m = GaussianMap::new(ScaleKind::Isotropic, c);
-    m.seed_from_rgbd(&color, &depth, None, &k, &Pose::IDENTITY, None, 1, &SeedOptions::default())
-        .unwrap();
+    m.seed_from_rgbd(
+        &color,
+        &depth,
+        None,
+        &k,
+        &Pose::IDENTITY,
+        None,
+        1,
+        &SeedOptions::default(),
+    )
+    .unwrap();
     let total = m.len();
-    let keep: Vec<bool> = (0..total).map(|i| (i + 1) * count / total > i * count / total).collect();
+    let keep: Vec<bool> = (0..total)
+        .map(|i| (i + 1) * count / total > i * count / total)
+        .collect();
     m.retain(&keep);
     // Give the semantic logits some values (speed does not depend on them).
     for (i, v) in m.semantics.iter_mut().enumerate() {
@@ -123,7 +143,10 @@ struct Case {
 fn cases() -> Vec<Case> {
     let only = std::env::var("RASTER_BENCH_ONLY").unwrap_or_default();
     let mut v = Vec::new();
-    for (tag, w, h, n) in [("a_320x240_50k", 320, 240, 50_000), ("b_640x480_200k", 640, 480, 200_000)] {
+    for (tag, w, h, n) in [
+        ("a_320x240_50k", 320, 240, 50_000),
+        ("b_640x480_200k", 640, 480, 200_000),
+    ] {
         for c in [0usize, 16] {
             if !format!("{tag}_C{c}").contains(&only) {
                 continue;
@@ -172,10 +195,19 @@ fn breakdown(cs: &[Case]) {
             let fwd = t.elapsed().as_secs_f64();
             let g = upstream(&out);
             let t = std::time::Instant::now();
-            let (_, bt) = render_backward_timed(&cs.map, &cs.k, &Pose::IDENTITY, &saved, &g, PARAMS).unwrap();
+            let (_, bt) =
+                render_backward_timed(&cs.map, &cs.k, &Pose::IDENTITY, &saved, &g, PARAMS).unwrap();
             let bwd = t.elapsed().as_secs_f64();
             let ft = saved.timings();
-            rows.push((fwd, bwd, ft, bt, saved.blends(), saved.instances(), saved.visible()));
+            rows.push((
+                fwd,
+                bwd,
+                ft,
+                bt,
+                saved.blends(),
+                saved.instances(),
+                saved.visible(),
+            ));
         }
         let cpu = (cpu_seconds() - cpu0) / 5.0;
         let wall = wall0.elapsed().as_secs_f64() / 5.0;

@@ -122,7 +122,8 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
                 let gchunk = &g[(base / LANES) * nact * LANES..(base / LANES + 1) * nact * LANES];
                 for (c, &fi) in active.iter().enumerate() {
                     let f = feat[fi];
-                    let gr: &[f32; LANES] = (&gchunk[c * LANES..(c + 1) * LANES]).try_into().unwrap();
+                    let gr: &[f32; LANES] =
+                        (&gchunk[c * LANES..(c + 1) * LANES]).try_into().unwrap();
                     let df: &mut [f32; LANES] =
                         (&mut dfeat[c * LANES..(c + 1) * LANES]).try_into().unwrap();
                     for l in 0..LANES {

@@ -103,7 +103,13 @@ pub(crate) fn chunk_range(rec: &[f32], ox: usize) -> (usize, usize) {
 /// pixel box, σ < 0, α < 1/255), `e[l] = exp(−σ)`. Forward and backward both
 /// call this, so they make bit-identical decisions.
 #[inline(always)]
-pub(crate) fn alpha_row(s: &SplatRec, ox: usize, y: usize, alpha: &mut [f32; LANES], e: &mut [f32; LANES]) {
+pub(crate) fn alpha_row(
+    s: &SplatRec,
+    ox: usize,
+    y: usize,
+    alpha: &mut [f32; LANES],
+    e: &mut [f32; LANES],
+) {
     let dy = y as f32 - s.py;
     let u0 = ox as f32;
     for l in 0..LANES {
@@ -233,9 +239,12 @@ fn render_tile_impl(
                 }
                 blends += nblend as u64;
                 // Chunk-major accumulator: this chunk's channels are contiguous.
-                let chunk = &mut acc[(base / LANES) * nfeat * LANES..(base / LANES + 1) * nfeat * LANES];
+                let chunk =
+                    &mut acc[(base / LANES) * nfeat * LANES..(base / LANES + 1) * nfeat * LANES];
                 for (ch, &f) in feat.iter().enumerate() {
-                    let a: &mut [f32; LANES] = (&mut chunk[ch * LANES..(ch + 1) * LANES]).try_into().unwrap();
+                    let a: &mut [f32; LANES] = (&mut chunk[ch * LANES..(ch + 1) * LANES])
+                        .try_into()
+                        .unwrap();
                     for l in 0..LANES {
                         a[l] += wrow[l] * f;
                     }

@@ -122,7 +122,7 @@ fn aniso_parts(map: &GaussianMap, i: usize) -> (Mat3, Vec3, [f32; 4]) {
 /// a non-positive determinant or non-finite values.
 pub(crate) fn geometry(map: &GaussianMap, i: usize, cam: &Cam) -> Option<Geom> {
     let xc = camera_point(map, i, cam);
-    if !(xc.z >= NEAR) || !xc.is_finite() {
+    if !xc.is_finite() || xc.z < NEAR {
         return None;
     }
     let cov_c = match map.scale_kind {
@@ -151,7 +151,7 @@ pub(crate) fn geometry(map: &GaussianMap, i: usize, cam: &Cam) -> Option<Geom> {
     let b = j0.dot(cj1);
     let c = j1.dot(cj1) + DILATION;
     let det = a * c - b * b;
-    if !(det > 0.0) || !det.is_finite() {
+    if !det.is_finite() || det <= 0.0 {
         return None;
     }
     Some(Geom {
@@ -336,17 +336,22 @@ pub(crate) fn project_backward(
             let [qw, qx, qy, qz] = qn;
             // ⟨R̄, ∂R/∂q_k⟩ for the normalised quaternion.
             let dw = 2.0
-                * (-qz * rbe(0, 1) + qy * rbe(0, 2) + qz * rbe(1, 0) - qx * rbe(1, 2)
+                * (-qz * rbe(0, 1) + qy * rbe(0, 2) + qz * rbe(1, 0)
+                    - qx * rbe(1, 2)
                     - qy * rbe(2, 0)
                     + qx * rbe(2, 1));
             let dx = 2.0
-                * (qy * rbe(0, 1) + qz * rbe(0, 2) + qy * rbe(1, 0) - 2.0 * qx * rbe(1, 1)
+                * (qy * rbe(0, 1) + qz * rbe(0, 2) + qy * rbe(1, 0)
+                    - 2.0 * qx * rbe(1, 1)
                     - qw * rbe(1, 2)
                     + qz * rbe(2, 0)
                     + qw * rbe(2, 1)
                     - 2.0 * qx * rbe(2, 2));
             let dy = 2.0
-                * (-2.0 * qy * rbe(0, 0) + qx * rbe(0, 1) + qw * rbe(0, 2) + qx * rbe(1, 0)
+                * (-2.0 * qy * rbe(0, 0)
+                    + qx * rbe(0, 1)
+                    + qw * rbe(0, 2)
+                    + qx * rbe(1, 0)
                     + qz * rbe(1, 2)
                     - qw * rbe(2, 0)
                     + qz * rbe(2, 1)
