@@ -8,7 +8,7 @@
 //! in a fixed order, so nothing depends on thread scheduling.
 
 use super::bin::{TILE, TILE_PIXELS};
-use super::forward::{ALPHA_MAX, LANES, R_FEAT, R_Y0, R_Y1, SplatRec, alpha_row, chunk_range};
+use super::forward::{ALPHA_MAX, LANES, R_FEAT, R_Y0, R_Y1, Span, SplatRec, alpha_row};
 
 /// Gradient record of one splat instance: ∂L/∂(px, py, Qa, Qb, Qc, o), then
 /// ∂L/∂feature for each active channel.
@@ -84,7 +84,7 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
         let (px, py, qa, qb, qc, o) = (sp.px, sp.py, sp.qa, sp.qb, sp.qc, sp.o);
         let y0 = (rec[R_Y0] as usize).max(oy);
         let y1 = (rec[R_Y1] as usize).min(oy + TILE - 1);
-        let (h0, h1) = chunk_range(rec, ox);
+        let span = Span::new(&sp, ox);
         let feat = &rec[R_FEAT..];
         let kk = (k + 1) as f32;
         let mut d = [[0.0f32; LANES]; 6];
@@ -92,6 +92,9 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
         let mut touched = false;
         for y in y0..=y1 {
             let dy = y as f32 - py;
+            let Some((h0, h1)) = span.chunks(&sp, ox, y) else {
+                continue;
+            };
             for h in h0..=h1 {
                 let base = (y - oy) * TILE + h * LANES;
                 let cx0 = ox + h * LANES;

@@ -88,14 +88,56 @@ impl SplatRec {
 /// Pixels processed together (half a tile row).
 pub(crate) const LANES: usize = 8;
 
-/// Range of `LANES`-wide chunks of a tile row (tile origin `ox`) that
-/// intersect the splat's pixel box: `h0..=h1`, each chunk starting at
-/// `ox + h * LANES`.
-#[inline(always)]
-pub(crate) fn chunk_range(rec: &[f32], ox: usize) -> (usize, usize) {
-    let x0 = (rec[R_X0] as usize).max(ox);
-    let x1 = (rec[R_X1] as usize).min(ox + TILE - 1);
-    ((x0 - ox) / LANES, (x1 - ox) / LANES)
+/// Per-splat bounds of the region where α ≥ 1/255 is possible, used to skip
+/// rows and chunks that no pixel of could pass (pure work saving: the
+/// per-pixel tests of [`alpha_row`] still decide).
+#[derive(Clone, Copy)]
+pub(crate) struct Span {
+    /// σ threshold ln(255·o), with slack far above f32 rounding.
+    tau: f32,
+    /// Schur complement det(Q)/Qa: σ_min(dy) = ½ dy² · schur.
+    schur: f32,
+    inv_qa: f32,
+    x0: usize,
+    x1: usize,
+}
+
+impl Span {
+    #[inline(always)]
+    pub fn new(s: &SplatRec, ox: usize) -> Self {
+        Self {
+            tau: (255.0 * s.o).ln() + 0.05,
+            schur: (s.qa * s.qc - s.qb * s.qb) / s.qa,
+            inv_qa: 1.0 / s.qa,
+            x0: (s.bx0 as usize).max(ox),
+            x1: (s.bx1 as usize).min(ox + TILE - 1),
+        }
+    }
+
+    /// Chunks `h0..=h1` of row `y` (tile origin `ox`) that may hold a pixel
+    /// with α ≥ 1/255; `None` when the row cannot.
+    #[inline(always)]
+    pub fn chunks(&self, s: &SplatRec, ox: usize, y: usize) -> Option<(usize, usize)> {
+        let dy = y as f32 - s.py;
+        let smin = 0.5 * dy * dy * self.schur;
+        if !(smin <= self.tau) {
+            return None;
+        }
+        // σ(dx) ≤ τ ⇔ |dx − dx*| ≤ sqrt(2(τ − σmin)/Qa), dx* = −Qb dy / Qa.
+        let half = (2.0 * (self.tau - smin) * self.inv_qa).sqrt() + 1.0;
+        let c = s.px - s.qb * dy * self.inv_qa;
+        let lo = (c - half).ceil();
+        let hi = (c + half).floor();
+        if !(lo <= hi) || hi < self.x0 as f32 || lo > self.x1 as f32 {
+            return None;
+        }
+        let x0 = self.x0.max(lo as usize);
+        let x1 = self.x1.min(hi as usize);
+        if x0 > x1 {
+            return None;
+        }
+        Some(((x0 - ox) / LANES, (x1 - ox) / LANES))
+    }
 }
 
 /// α of one splat for `LANES` pixels of a tile row starting at pixel column
@@ -207,10 +249,13 @@ fn render_tile_impl(
         let sp = SplatRec::read(rec);
         let y0 = (rec[R_Y0] as usize).max(oy);
         let y1 = (rec[R_Y1] as usize).min(oy + TILE - 1);
-        let (h0, h1) = chunk_range(rec, ox);
+        let span = Span::new(&sp, ox);
         let feat = &rec[R_FEAT..R_FEAT + nfeat];
         let kk = (k + 1) as f32;
         for y in y0..=y1 {
+            let Some((h0, h1)) = span.chunks(&sp, ox, y) else {
+                continue;
+            };
             for h in h0..=h1 {
                 let base = (y - oy) * TILE + h * LANES;
                 alpha_row(&sp, ox + h * LANES, y, &mut alpha, &mut e);
