@@ -120,7 +120,7 @@ impl Span {
     pub fn chunks(&self, s: &SplatRec, ox: usize, y: usize) -> Option<(usize, usize)> {
         let dy = y as f32 - s.py;
         let smin = 0.5 * dy * dy * self.schur;
-        if !(smin <= self.tau) {
+        if smin > self.tau {
             return None;
         }
         // σ(dx) ≤ τ ⇔ |dx − dx*| ≤ sqrt(2(τ − σmin)/Qa), dx* = −Qb dy / Qa.
@@ -128,11 +128,15 @@ impl Span {
         let c = s.px - s.qb * dy * self.inv_qa;
         let lo = (c - half).ceil();
         let hi = (c + half).floor();
-        if !(lo <= hi) || hi < self.x0 as f32 || lo > self.x1 as f32 {
-            return None;
-        }
-        let x0 = self.x0.max(lo as usize);
-        let x1 = self.x1.min(hi as usize);
+        let (x0, x1) = if lo.is_nan() || hi.is_nan() {
+            // Cannot bound (degenerate numbers): keep the whole box.
+            (self.x0, self.x1)
+        } else {
+            if lo > hi || hi < self.x0 as f32 || lo > self.x1 as f32 {
+                return None;
+            }
+            (self.x0.max(lo as usize), self.x1.min(hi as usize))
+        };
         if x0 > x1 {
             return None;
         }
