@@ -83,7 +83,8 @@ fn hand_scene(kind: ScaleKind, c: usize) -> GaussianMap {
         ([0.2, -0.1, 3.0], -3.0, 2.0),
         ([-0.75, 0.0, 2.0], -3.2, 1.5),
         ([0.05, 0.12, 1.8], -4.2, -1.0),
-        ([1.9, 0.2, 2.2], -2.6, 1.0),
+        // Beyond the guard band (x/z = 0.86 > 0.72) but big enough to reach in.
+        ([1.9, 0.2, 2.2], -1.2, 1.0),
     ];
     for (i, (mu, ls, op)) in specs.iter().enumerate() {
         let sc: Vec<f32> = (0..d)
@@ -116,6 +117,9 @@ fn hand_scene_all_gradients() {
         for c in [0, 5] {
             for pose in [Pose::IDENTITY, test_pose()] {
                 let m = hand_scene(kind, c);
+                // The guard-band Gaussian (index 6) must contribute.
+                let (_, dec) = ref_render(&RefMap::from_map(&m), &k, &pose, None);
+                assert!(dec.pixels.iter().flatten().any(|d| d.0 == 6));
                 check_scene(&m, &k, &pose, Upstream::ALL, 7, None)
                     .unwrap_or_else(|e| panic!("{kind:?} C={c}: {e}"));
             }
