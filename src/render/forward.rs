@@ -1,0 +1,384 @@
+//! Front-to-back compositing of one 16×16 tile (SPEC §3).
+//!
+//! Per splat the tile is processed row by row, 16 pixel lanes at a time, with
+//! branch-free masks so the loops vectorise. Per pixel, exactly:
+//! `σ = ½(Qa dx² + Qc dy²) + Qb dx dy` (skip if σ < 0),
+//! `α = min(0.99, o·exp(−σ))` (skip if α < 1/255),
+//! `T' = T(1 − α)` (stop, not blended, if T' < 1e-4), `w = αT`, `T = T'`.
+
+use super::bin::{TILE, TILE_PIXELS};
+
+/// Record layout of a packed splat instance (f32 each).
+pub(crate) const R_PX: usize = 0;
+pub(crate) const R_PY: usize = 1;
+pub(crate) const R_QA: usize = 2;
+pub(crate) const R_QB: usize = 3;
+pub(crate) const R_QC: usize = 4;
+pub(crate) const R_O: usize = 5;
+pub(crate) const R_X0: usize = 6;
+pub(crate) const R_X1: usize = 7;
+pub(crate) const R_Y0: usize = 8;
+pub(crate) const R_Y1: usize = 9;
+/// First feature value; features follow in output-channel order.
+pub(crate) const R_FEAT: usize = 10;
+
+pub(crate) const ALPHA_MAX: f32 = 0.99;
+pub(crate) const ALPHA_MIN: f32 = 1.0 / 255.0;
+pub(crate) const T_MIN: f32 = 1e-4;
+
+/// `exp(−s)` for `s ≥ 0`, accurate to a few ulp, written with plain
+/// arithmetic and bit operations (no libm call, no float→int cast) so it
+/// vectorises on baseline x86-64 and ARM. `s` is clamped to [0, 30]; beyond
+/// that α is far below 1/255 anyway.
+#[inline(always)]
+pub(crate) fn exp_neg(s: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_145_75;
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    // 1.5·2²³: adding it rounds to an integer held in the low mantissa bits.
+    const MAGIC: f32 = 12_582_912.0;
+    let x = -s.clamp(0.0, 30.0);
+    let kf = x * LOG2E + MAGIC;
+    let n = kf - MAGIC;
+    let r = x - n * LN2_HI - n * LN2_LO;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    // bits(kf) = 0x4B40_0000 + n, so 2ⁿ has bits (n + 127) << 23.
+    let bits = kf.to_bits().wrapping_sub(0x4B40_0000 - 127) << 23;
+    f32::from_bits(bits) * p
+}
+
+/// σ of pixel offset (dx, dy) = pixel − centre.
+#[inline(always)]
+pub(crate) fn sigma(qa: f32, qb: f32, qc: f32, dx: f32, dy: f32) -> f32 {
+    0.5 * (qa * dx * dx + qc * dy * dy) + qb * dx * dy
+}
+
+/// One splat's parameters as read from its record.
+#[derive(Clone, Copy)]
+pub(crate) struct SplatRec {
+    pub px: f32,
+    pub py: f32,
+    pub qa: f32,
+    pub qb: f32,
+    pub qc: f32,
+    pub o: f32,
+    pub bx0: f32,
+    pub bx1: f32,
+}
+
+impl SplatRec {
+    #[inline(always)]
+    pub fn read(rec: &[f32]) -> Self {
+        Self {
+            px: rec[R_PX],
+            py: rec[R_PY],
+            qa: rec[R_QA],
+            qb: rec[R_QB],
+            qc: rec[R_QC],
+            o: rec[R_O],
+            bx0: rec[R_X0],
+            bx1: rec[R_X1],
+        }
+    }
+}
+
+/// Pixels processed together (half a tile row).
+pub(crate) const LANES: usize = 8;
+
+/// Per-splat bounds of the region where α ≥ 1/255 is possible, used to skip
+/// rows and chunks that no pixel of could pass (pure work saving: the
+/// per-pixel tests of [`alpha_row`] still decide).
+#[derive(Clone, Copy)]
+pub(crate) struct Span {
+    /// σ threshold ln(255·o), with slack far above f32 rounding.
+    tau: f32,
+    /// Schur complement det(Q)/Qa: σ_min(dy) = ½ dy² · schur.
+    schur: f32,
+    inv_qa: f32,
+    x0: usize,
+    x1: usize,
+}
+
+impl Span {
+    #[inline(always)]
+    pub fn new(s: &SplatRec, ox: usize) -> Self {
+        Self {
+            tau: (255.0 * s.o).ln() + 0.05,
+            schur: (s.qa * s.qc - s.qb * s.qb) / s.qa,
+            inv_qa: 1.0 / s.qa,
+            x0: (s.bx0 as usize).max(ox),
+            x1: (s.bx1 as usize).min(ox + TILE - 1),
+        }
+    }
+
+    /// Chunks `h0..=h1` of row `y` (tile origin `ox`) that may hold a pixel
+    /// with α ≥ 1/255; `None` when the row cannot.
+    #[inline(always)]
+    pub fn chunks(&self, s: &SplatRec, ox: usize, y: usize) -> Option<(usize, usize)> {
+        let dy = y as f32 - s.py;
+        let smin = 0.5 * dy * dy * self.schur;
+        if smin > self.tau {
+            return None;
+        }
+        // σ(dx) ≤ τ ⇔ |dx − dx*| ≤ sqrt(2(τ − σmin)/Qa), dx* = −Qb dy / Qa.
+        let half = (2.0 * (self.tau - smin) * self.inv_qa).sqrt() + 1.0;
+        let c = s.px - s.qb * dy * self.inv_qa;
+        let lo = (c - half).ceil();
+        let hi = (c + half).floor();
+        let (x0, x1) = if lo.is_nan() || hi.is_nan() {
+            // Cannot bound (degenerate numbers): keep the whole box.
+            (self.x0, self.x1)
+        } else {
+            if lo > hi || hi < self.x0 as f32 || lo > self.x1 as f32 {
+                return None;
+            }
+            (self.x0.max(lo as usize), self.x1.min(hi as usize))
+        };
+        if x0 > x1 {
+            return None;
+        }
+        Some(((x0 - ox) / LANES, (x1 - ox) / LANES))
+    }
+}
+
+/// α of one splat for `LANES` pixels of a tile row starting at pixel column
+/// `ox`, row `y`: `alpha[l]` is 0 where the pixel is skipped (outside the
+/// pixel box, σ < 0, α < 1/255), `e[l] = exp(−σ)`. Forward and backward both
+/// call this, so they make bit-identical decisions.
+#[inline(always)]
+pub(crate) fn alpha_row(
+    s: &SplatRec,
+    ox: usize,
+    y: usize,
+    alpha: &mut [f32; LANES],
+    e: &mut [f32; LANES],
+) {
+    let dy = y as f32 - s.py;
+    let u0 = ox as f32;
+    for l in 0..LANES {
+        let u = u0 + l as f32;
+        let dx = u - s.px;
+        let sg = sigma(s.qa, s.qb, s.qc, dx, dy);
+        let ee = exp_neg(sg);
+        let a = (s.o * ee).min(ALPHA_MAX);
+        let valid = (u >= s.bx0) & (u <= s.bx1) & (sg >= 0.0) & (a >= ALPHA_MIN);
+        alpha[l] = if valid { a } else { 0.0 };
+        e[l] = ee;
+    }
+}
+
+/// Output of one tile: `acc[ch * 256 + p]`, final transmittance, and the
+/// number of splats of the tile list up to and including the last blended one
+/// (0 = none) per pixel.
+pub(crate) struct TileOut {
+    pub acc: Vec<f32>,
+    pub t: Vec<f32>,
+    pub last: Vec<u32>,
+    pub blends: u64,
+}
+
+/// Composites one tile. `records` are the tile's packed instances in depth
+/// order (`stride` floats each, `nfeat` features); `(ox, oy)` is its top-left
+/// pixel and `(width, height)` the image size.
+///
+/// On x86-64 CPUs with AVX2 the same code is compiled a second time with
+/// AVX2 enabled (runtime detection; no FMA, so both paths give the same bits).
+pub(crate) fn render_tile(
+    records: &[f32],
+    stride: usize,
+    nfeat: usize,
+    ox: usize,
+    oy: usize,
+    width: usize,
+    height: usize,
+) -> TileOut {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { render_tile_avx2(records, stride, nfeat, ox, oy, width, height) };
+    }
+    render_tile_impl(records, stride, nfeat, ox, oy, width, height)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn render_tile_avx2(
+    records: &[f32],
+    stride: usize,
+    nfeat: usize,
+    ox: usize,
+    oy: usize,
+    width: usize,
+    height: usize,
+) -> TileOut {
+    render_tile_impl(records, stride, nfeat, ox, oy, width, height)
+}
+
+#[inline(always)]
+fn render_tile_impl(
+    records: &[f32],
+    stride: usize,
+    nfeat: usize,
+    ox: usize,
+    oy: usize,
+    width: usize,
+    height: usize,
+) -> TileOut {
+    let mut acc = vec![0.0f32; nfeat * TILE_PIXELS];
+    // A finished pixel (stopped, or outside the image) has T = 0 in `t`, so
+    // it takes no more weight; its real final T is kept in `t_stop`.
+    let mut t = [1.0f32; TILE_PIXELS];
+    let mut t_stop = [0.0f32; TILE_PIXELS];
+    // Last-contributor count as f32 (exact below 2²⁴) keeps the lanes uniform.
+    let mut last = [0.0f32; TILE_PIXELS];
+    for (p, tv) in t.iter_mut().enumerate() {
+        if ox + p % TILE >= width || oy + p / TILE >= height {
+            *tv = 0.0;
+        }
+    }
+    let mut blends = 0u64;
+    let mut wrow = [0.0f32; LANES];
+    let mut alpha = [0.0f32; LANES];
+    let mut e = [0.0f32; LANES];
+    let nrec = records.len() / stride.max(1);
+    for k in 0..nrec {
+        // Every 16 splats: stop early once every pixel has finished.
+        if k % 16 == 0 && t.iter().all(|&v| v == 0.0) {
+            break;
+        }
+        let rec = &records[k * stride..(k + 1) * stride];
+        let sp = SplatRec::read(rec);
+        let y0 = (rec[R_Y0] as usize).max(oy);
+        let y1 = (rec[R_Y1] as usize).min(oy + TILE - 1);
+        let span = Span::new(&sp, ox);
+        let feat = &rec[R_FEAT..R_FEAT + nfeat];
+        let kk = (k + 1) as f32;
+        for y in y0..=y1 {
+            let Some((h0, h1)) = span.chunks(&sp, ox, y) else {
+                continue;
+            };
+            for h in h0..=h1 {
+                let base = (y - oy) * TILE + h * LANES;
+                alpha_row(&sp, ox + h * LANES, y, &mut alpha, &mut e);
+                let tr: &mut [f32; LANES] = (&mut t[base..base + LANES]).try_into().unwrap();
+                let sr: &mut [f32; LANES] = (&mut t_stop[base..base + LANES]).try_into().unwrap();
+                let lr: &mut [f32; LANES] = (&mut last[base..base + LANES]).try_into().unwrap();
+                for l in 0..LANES {
+                    // a = 0 (skipped) or tt = 0 (finished) give w = 0 and leave
+                    // the pixel as it is; a non-finished pixel has tt ≥ 1e-4.
+                    let tt = tr[l];
+                    let w = alpha[l] * tt;
+                    let nt = tt * (1.0 - alpha[l]);
+                    let keep = nt >= T_MIN;
+                    let hit = w > 0.0;
+                    let stop = hit & !keep;
+                    let blend = hit & keep;
+                    wrow[l] = if keep { w } else { 0.0 };
+                    tr[l] = if keep { nt } else { 0.0 };
+                    sr[l] = if stop { tt } else { sr[l] };
+                    lr[l] = if blend { kk } else { lr[l] };
+                }
+                // Counted outside the lane loop so that it stays vectorised.
+                let nblend = wrow.iter().filter(|&&w| w > 0.0).count();
+                if nblend == 0 {
+                    continue;
+                }
+                blends += nblend as u64;
+                // Chunk-major accumulator: this chunk's channels are contiguous.
+                let chunk =
+                    &mut acc[(base / LANES) * nfeat * LANES..(base / LANES + 1) * nfeat * LANES];
+                for (ch, &f) in feat.iter().enumerate() {
+                    let a: &mut [f32; LANES] = (&mut chunk[ch * LANES..(ch + 1) * LANES])
+                        .try_into()
+                        .unwrap();
+                    for l in 0..LANES {
+                        a[l] += wrow[l] * f;
+                    }
+                }
+            }
+        }
+    }
+    let mut t_out = vec![0.0f32; TILE_PIXELS];
+    for p in 0..TILE_PIXELS {
+        t_out[p] = if t[p] > 0.0 { t[p] } else { t_stop[p] };
+    }
+    // Outside-image pixels report T = 1 (nothing rendered there).
+    for (p, tv) in t_out.iter_mut().enumerate() {
+        if ox + p % TILE >= width || oy + p / TILE >= height {
+            *tv = 1.0;
+        }
+    }
+    // Back to planar `acc[ch * 256 + p]` for the caller.
+    let mut planar = vec![0.0f32; nfeat * TILE_PIXELS];
+    for p in 0..TILE_PIXELS {
+        let (chunk, l) = (p / LANES, p % LANES);
+        for ch in 0..nfeat {
+            planar[ch * TILE_PIXELS + p] = acc[(chunk * nfeat + ch) * LANES + l];
+        }
+    }
+    TileOut {
+        acc: planar,
+        t: t_out,
+        last: last.iter().map(|&v| v as u32).collect(),
+        blends,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The AVX2 build and the baseline build of the tile kernel give the
+    /// same bits (no FMA contraction in either).
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn avx2_path_matches_baseline_bits() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let nfeat = 5;
+        let stride = R_FEAT + nfeat;
+        let mut recs = Vec::new();
+        for k in 0..40 {
+            let f = k as f32;
+            let mut r = vec![0.0f32; stride];
+            r[R_PX] = 3.0 + (f * 1.37) % 12.0;
+            r[R_PY] = 2.0 + (f * 2.11) % 13.0;
+            r[R_QA] = 0.2 + 0.01 * f;
+            r[R_QB] = 0.03 * ((k % 5) as f32 - 2.0);
+            r[R_QC] = 0.3 - 0.004 * f;
+            r[R_O] = 0.3 + 0.017 * f;
+            r[R_X0] = (r[R_PX] - 6.0).ceil().max(0.0);
+            r[R_X1] = (r[R_PX] + 6.0).floor().min(15.0);
+            r[R_Y0] = (r[R_PY] - 6.0).ceil().max(0.0);
+            r[R_Y1] = (r[R_PY] + 6.0).floor().min(15.0);
+            for j in 0..nfeat {
+                r[R_FEAT + j] = 0.1 * (j as f32 + f);
+            }
+            recs.extend(r);
+        }
+        let a = render_tile_impl(&recs, stride, nfeat, 0, 0, 16, 14);
+        // SAFETY: AVX2 checked above.
+        let b = unsafe { render_tile_avx2(&recs, stride, nfeat, 0, 0, 16, 14) };
+        assert_eq!(a.acc, b.acc);
+        assert_eq!(a.t, b.t);
+        assert_eq!(a.last, b.last);
+        assert!(a.last.iter().any(|&v| v > 10));
+    }
+
+    #[test]
+    fn fast_exp_matches_std() {
+        let mut worst = 0.0f64;
+        for i in 0..=300_000 {
+            let s = i as f32 * 1e-4;
+            let a = exp_neg(s) as f64;
+            let b = (-(s as f64)).exp();
+            worst = worst.max(((a - b) / b).abs());
+        }
+        assert!(worst < 5e-7, "relative error {worst}");
+        assert_eq!(exp_neg(0.0), 1.0);
+    }
+}
