@@ -100,12 +100,8 @@ pub struct ListEntry {
 /// Parses a TUM `timestamp path` list; `#` lines and blank lines skipped.
 pub fn tum_list(text: &str, path: &Path) -> Result<Vec<ListEntry>> {
     let mut out = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let ln = Some(i + 1);
+    for (i, line) in crate::geom::tum::data_lines(text) {
+        let ln = Some(i);
         let parts: Vec<&str> = line.split_whitespace().collect();
         if parts.len() != 2 {
             return Err(Error::parse(

@@ -14,17 +14,22 @@ pub struct Stamped {
     pub pose: Pose,
 }
 
+/// The lines of a TUM-style text file that carry data: trimmed, with blank
+/// lines and `#` comments skipped, each with its 1-based line number.
+pub fn data_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    text.lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim()))
+        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'))
+}
+
 /// Parses TUM trajectory text. `path` is only used in error messages.
 /// Blank lines and lines starting with `#` are skipped; every other line must
 /// have exactly 8 finite numbers and a non-zero quaternion.
 pub fn parse_tum(text: &str, path: &Path) -> Result<Vec<Stamped>> {
     let mut out = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let ln = Some(i + 1);
+    for (i, line) in data_lines(text) {
+        let ln = Some(i);
         let vals: Vec<&str> = line.split_whitespace().collect();
         if vals.len() != 8 {
             return Err(Error::parse(
