@@ -1,1 +1,18 @@
 //! The online SLAM system: tracking, mapping, densification, semantic fusion.
+//!
+//! - [`config`]: the TOML configuration, presets and `--set` overrides.
+//! - [`tracker`]: pose-only Adam against the fixed map.
+//! - [`densify`]: where new Gaussians go; pruning.
+//! - [`keyframes`]: keyframe storage and the overlap-ranked window.
+//! - [`mapper`]: the mapping loss and one mapping round.
+//! - [`system`]: the online loop ([`System::process`]).
+
+pub mod config;
+pub mod densify;
+pub mod keyframes;
+pub mod mapper;
+pub mod system;
+pub mod tracker;
+
+pub use config::{Preset, SlamConfig};
+pub use system::{FrameResult, System, Timing};

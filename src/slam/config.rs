@@ -1,0 +1,628 @@
+//! The SLAM configuration: one TOML document, every SPEC §4 constant a key
+//! with the SPEC default (SplaTAM's Replica settings, VCS-SLAM's N = 8).
+//!
+//! A config is resolved in three layers: a file (or the defaults), then an
+//! optional method preset ([`Preset`]), then `--set key.sub=value`
+//! overrides. The resolved document is what a run writes to `config.toml`.
+
+use crate::data::{DatasetConfig, DatasetKind};
+use crate::loss::semantic::SemanticConfig;
+use crate::map::ScaleKind;
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The whole configuration of a SLAM run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SlamConfig {
+    /// Run name: outputs go to `runs/<name>/`.
+    pub name: String,
+    /// Seed of the mapping-frame sampler (ChaCha8).
+    pub seed: u64,
+    /// Synthetic scene config (`configs/synth/*.toml`) to generate into
+    /// `dataset.path` when that folder does not exist yet.
+    pub generate: Option<PathBuf>,
+    pub dataset: DatasetConfig,
+    pub map: MapConfig,
+    pub tracking: TrackingConfig,
+    pub mapping: MappingConfig,
+    pub densify: DensifyConfig,
+    pub prune: PruneConfig,
+    pub semantic: SemanticConfig,
+    pub eval: EvalConfig,
+}
+
+/// How Gaussians are created (SPEC §2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MapConfig {
+    /// Isotropic (SplaTAM, one log-scale) or anisotropic (three).
+    pub scale_kind: ScaleKind,
+    /// Seed / densify one Gaussian every `stride` pixels in x and y.
+    pub stride: usize,
+    /// Logit given to the labelled class of a new Gaussian (others 0).
+    pub label_logit: f32,
+    /// Opacity logit of a new Gaussian (0 → opacity 0.5).
+    pub opacity_logit: f32,
+}
+
+impl Default for MapConfig {
+    fn default() -> Self {
+        Self {
+            scale_kind: ScaleKind::Isotropic,
+            stride: 1,
+            label_logit: 5.0,
+            opacity_logit: 0.0,
+        }
+    }
+}
+
+/// Tracking (every frame t ≥ 1), SPEC §4.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrackingConfig {
+    /// Pose-optimisation iterations per frame (renders evaluated).
+    pub iterations: usize,
+    /// SplaTAM's learning rate on the (unnormalised) rotation quaternion;
+    /// the tangent-space rate used is twice this, in radians (see
+    /// [`crate::optim::PoseAdam`]).
+    pub lr_rotation: f64,
+    /// Learning rate on the world-to-camera translation, metres.
+    pub lr_translation: f64,
+    /// Weight of `Σ|D_obs − D|`.
+    pub weight_depth: f64,
+    /// Weight of `Σ|I_obs − I|`.
+    pub weight_color: f64,
+    /// Pixels enter the loss only where the rendered silhouette exceeds this.
+    pub silhouette_threshold: f32,
+    /// Constant-velocity initialisation (else: copy the previous pose).
+    pub constant_velocity: bool,
+}
+
+impl Default for TrackingConfig {
+    fn default() -> Self {
+        Self {
+            iterations: 40,
+            lr_rotation: 4e-4,
+            lr_translation: 2e-3,
+            weight_depth: 1.0,
+            weight_color: 0.5,
+            silhouette_threshold: 0.99,
+            constant_velocity: true,
+        }
+    }
+}
+
+/// Mapping (every `every` frames), SPEC §4.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MappingConfig {
+    /// Densify and map every N frames (VCS-SLAM 8; SplaTAM 1). Frame 0 always maps.
+    pub every: usize,
+    /// Optimisation iterations per mapping round.
+    pub iterations: usize,
+    /// Keyframe window size (overlap-ranked keyframes + latest keyframe + current frame).
+    pub window: usize,
+    /// Frame 0 and every `keyframe_every`-th frame become keyframes.
+    pub keyframe_every: usize,
+    /// Current-frame points sampled for the overlap ranking.
+    pub overlap_samples: usize,
+    pub lambda_depth: f64,
+    pub lambda_color: f64,
+    pub lambda_semantic: f64,
+    /// Weight of `1 − SSIM` inside the colour term (L1 gets `1 − ssim_weight`).
+    pub ssim_weight: f64,
+    pub lr_means: f64,
+    pub lr_colors: f64,
+    pub lr_quats: f64,
+    pub lr_opacity: f64,
+    pub lr_log_scales: f64,
+    pub lr_semantics: f64,
+    pub adam_eps: f64,
+}
+
+impl Default for MappingConfig {
+    fn default() -> Self {
+        Self {
+            every: 8,
+            iterations: 60,
+            window: 24,
+            keyframe_every: 5,
+            overlap_samples: 1600,
+            lambda_depth: 1.0,
+            lambda_color: 0.5,
+            lambda_semantic: 0.01,
+            ssim_weight: 0.2,
+            lr_means: 1e-4,
+            lr_colors: 2.5e-3,
+            lr_quats: 1e-3,
+            lr_opacity: 0.05,
+            lr_log_scales: 1e-3,
+            lr_semantics: 2.5e-3,
+            adam_eps: 1e-15,
+        }
+    }
+}
+
+/// Densification at the tracked pose, SPEC §4.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DensifyConfig {
+    /// Add where the rendered silhouette is below this.
+    pub silhouette_threshold: f32,
+    /// ... or where `D > D_obs` and `|D_obs − D| > factor · median(|D_obs − D|)`.
+    pub depth_error_factor: f32,
+}
+
+impl Default for DensifyConfig {
+    fn default() -> Self {
+        Self {
+            silhouette_threshold: 0.5,
+            depth_error_factor: 50.0,
+        }
+    }
+}
+
+/// Pruning after each mapping round, SPEC §4.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PruneConfig {
+    pub min_opacity: f32,
+    /// Remove Gaussians whose largest scale exceeds this × scene radius.
+    pub max_scale_fraction: f32,
+    /// Scene radius = max depth of frame 0 / this (Replica 3, TUM 2).
+    pub scene_radius_divisor: f32,
+}
+
+impl Default for PruneConfig {
+    fn default() -> Self {
+        Self {
+            min_opacity: 0.005,
+            max_scale_fraction: 0.1,
+            scene_radius_divisor: 3.0,
+        }
+    }
+}
+
+/// Which frames are rendered and evaluated after the run (SPEC §5).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvalConfig {
+    /// Frame 0 and every frame with `(t + 1) % every == 0`.
+    pub every: usize,
+    /// Write the renders of the eval frames.
+    pub write_renders: bool,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        Self {
+            every: 5,
+            write_renders: true,
+        }
+    }
+}
+
+/// The default synthetic scene `vcs-slam run` generates and runs on.
+pub const DEFAULT_SCENE: &str = "synth_room";
+
+impl Default for SlamConfig {
+    fn default() -> Self {
+        Self {
+            name: String::new(),
+            seed: 0,
+            generate: Some(PathBuf::from(format!("configs/synth/{DEFAULT_SCENE}.toml"))),
+            dataset: DatasetConfig {
+                kind: DatasetKind::Replica,
+                path: PathBuf::from(format!("data/{DEFAULT_SCENE}")),
+                depth_scale: None,
+                intrinsics: None,
+                start: 0,
+                end: None,
+                stride: 1,
+                resize: None,
+            },
+            map: MapConfig::default(),
+            tracking: TrackingConfig::default(),
+            mapping: MappingConfig::default(),
+            densify: DensifyConfig::default(),
+            prune: PruneConfig::default(),
+            semantic: SemanticConfig::default(),
+            eval: EvalConfig::default(),
+        }
+    }
+}
+
+/// The method variants of the paper's ablation (SPEC §4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Preset {
+    /// VCSU + SCEA + CAUW, β = 0.7.
+    Full,
+    NoVcsu,
+    NoScea,
+    NoCauw,
+    /// Uniform cross entropy: β = 0, no SCEA (VCSU / CAUW then have no effect
+    /// and are switched off too).
+    Baseline,
+}
+
+impl Preset {
+    /// Every preset, in table order.
+    pub const ALL: [Preset; 5] = [
+        Preset::Full,
+        Preset::NoVcsu,
+        Preset::NoScea,
+        Preset::NoCauw,
+        Preset::Baseline,
+    ];
+
+    /// The name used on the command line and in run names.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Full => "full",
+            Preset::NoVcsu => "no-vcsu",
+            Preset::NoScea => "no-scea",
+            Preset::NoCauw => "no-cauw",
+            Preset::Baseline => "baseline",
+        }
+    }
+
+    /// Parses a preset name; the error lists the valid ones.
+    pub fn parse(s: &str) -> Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<_> = Self::ALL.iter().map(|p| p.name()).collect();
+                Error::config(
+                    "preset",
+                    format!("unknown preset `{s}` (one of {})", names.join(", ")),
+                )
+            })
+    }
+
+    /// Sets the module switches (and β for the baseline); numeric constants
+    /// other than β are left as configured.
+    pub fn apply(self, s: &mut SemanticConfig) {
+        let beta = if s.beta == 0.0 {
+            SemanticConfig::default().beta
+        } else {
+            s.beta
+        };
+        let (vcsu, scea, cauw, beta) = match self {
+            Preset::Full => (true, true, true, beta),
+            Preset::NoVcsu => (false, true, true, beta),
+            Preset::NoScea => (true, false, true, beta),
+            Preset::NoCauw => (true, true, false, beta),
+            Preset::Baseline => (false, false, false, 0.0),
+        };
+        s.vcsu = vcsu;
+        s.scea = scea;
+        s.cauw = cauw;
+        s.beta = beta;
+    }
+}
+
+/// Line (1-based) of byte `offset` in `text`.
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// Parses one `--set` value as a TOML value; anything that is not valid
+/// TOML (a bare path, a word) is taken as a string.
+fn parse_value(raw: &str) -> toml::Value {
+    let doc = format!("v = {raw}");
+    match toml::from_str::<toml::Table>(&doc) {
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or(toml::Value::String(raw.to_string())),
+        Err(_) => toml::Value::String(raw.to_string()),
+    }
+}
+
+/// Sets `key.sub=value` in `table`. Errors on a malformed override or a
+/// path through a non-table value.
+fn set_override(table: &mut toml::Table, spec: &str) -> Result<String> {
+    let (key, raw) = spec
+        .split_once('=')
+        .ok_or_else(|| Error::config(spec, "override must look like `key.sub=value`"))?;
+    let key = key.trim();
+    let parts: Vec<&str> = key.split('.').collect();
+    if key.is_empty() || parts.iter().any(|p| p.is_empty()) {
+        return Err(Error::config(key, "empty key in override"));
+    }
+    let mut cur = table;
+    for (i, p) in parts[..parts.len() - 1].iter().enumerate() {
+        let entry = cur
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = entry.as_table_mut().ok_or_else(|| {
+            Error::config(
+                parts[..=i].join("."),
+                format!("is a value, not a section, so `{key}` does not exist"),
+            )
+        })?;
+    }
+    cur.insert(parts[parts.len() - 1].to_string(), parse_value(raw.trim()));
+    Ok(key.to_string())
+}
+
+impl SlamConfig {
+    /// Resolves a configuration: `file` (TOML; `None` = defaults), then
+    /// `preset`, then `overrides` (`key.sub=value`, values parsed as TOML).
+    /// Errors name the file and line, or the key.
+    pub fn resolve(
+        file: Option<&Path>,
+        preset: Option<Preset>,
+        overrides: &[String],
+    ) -> Result<Self> {
+        let mut cfg = match file {
+            Some(p) => Self::from_file(p)?,
+            None => Self::default(),
+        };
+        if let Some(p) = preset {
+            p.apply(&mut cfg.semantic);
+        }
+        if !overrides.is_empty() {
+            cfg = cfg.with_overrides(overrides)?;
+        }
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Parses a TOML file (missing keys take their defaults; unknown keys are errors).
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// Parses TOML text; `path` is only used in error messages.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Self> {
+        toml::from_str::<SlamConfig>(text).map_err(|e| {
+            let line = e.span().map(|s| line_of(text, s.start));
+            Error::parse(path, line, e.message().to_string())
+        })
+    }
+
+    /// Applies `key.sub=value` overrides. An unknown key is an error naming it.
+    pub fn with_overrides(&self, overrides: &[String]) -> Result<Self> {
+        let mut table = toml::Table::try_from(self)
+            .map_err(|e| Error::invalid("config", format!("cannot serialise: {e}")))?;
+        let mut cfg = self.clone();
+        for spec in overrides {
+            let key = set_override(&mut table, spec)?;
+            // Deserialise after each override so an error names its key.
+            cfg = SlamConfig::deserialize(toml::Value::Table(table.clone()))
+                .map_err(|e| Error::config(&key, e.message().to_string()))?;
+        }
+        Ok(cfg)
+    }
+
+    /// The resolved configuration as TOML text.
+    pub fn to_toml(&self) -> Result<String> {
+        toml::to_string_pretty(self)
+            .map_err(|e| Error::invalid("config", format!("cannot serialise: {e}")))
+    }
+
+    /// Range checks; the error names the key.
+    pub fn validate(&self) -> Result<()> {
+        fn pos(key: &str, v: f64) -> Result<()> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(Error::config(key, format!("{v} must be finite and > 0")))
+            }
+        }
+        fn nonneg(key: &str, v: f64) -> Result<()> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(Error::config(key, format!("{v} must be finite and >= 0")))
+            }
+        }
+        fn unit(key: &str, v: f64) -> Result<()> {
+            if (0.0..=1.0).contains(&v) {
+                Ok(())
+            } else {
+                Err(Error::config(key, format!("{v} must lie in [0, 1]")))
+            }
+        }
+        fn atleast1(key: &str, v: usize) -> Result<()> {
+            if v >= 1 {
+                Ok(())
+            } else {
+                Err(Error::config(key, "must be at least 1"))
+            }
+        }
+        let (t, m, d, p, s) = (
+            &self.tracking,
+            &self.mapping,
+            &self.densify,
+            &self.prune,
+            &self.semantic,
+        );
+        atleast1("dataset.stride", self.dataset.stride)?;
+        atleast1("map.stride", self.map.stride)?;
+        for (k, v) in [
+            ("map.label_logit", self.map.label_logit),
+            ("map.opacity_logit", self.map.opacity_logit),
+        ] {
+            if !v.is_finite() {
+                return Err(Error::config(k, format!("{v} must be finite")));
+            }
+        }
+        atleast1("tracking.iterations", t.iterations)?;
+        nonneg("tracking.lr_rotation", t.lr_rotation)?;
+        nonneg("tracking.lr_translation", t.lr_translation)?;
+        nonneg("tracking.weight_depth", t.weight_depth)?;
+        nonneg("tracking.weight_color", t.weight_color)?;
+        unit(
+            "tracking.silhouette_threshold",
+            t.silhouette_threshold as f64,
+        )?;
+        atleast1("mapping.every", m.every)?;
+        atleast1("mapping.window", m.window)?;
+        atleast1("mapping.keyframe_every", m.keyframe_every)?;
+        atleast1("mapping.overlap_samples", m.overlap_samples)?;
+        for (k, v) in [
+            ("mapping.lambda_depth", m.lambda_depth),
+            ("mapping.lambda_color", m.lambda_color),
+            ("mapping.lambda_semantic", m.lambda_semantic),
+            ("mapping.lr_means", m.lr_means),
+            ("mapping.lr_colors", m.lr_colors),
+            ("mapping.lr_quats", m.lr_quats),
+            ("mapping.lr_opacity", m.lr_opacity),
+            ("mapping.lr_log_scales", m.lr_log_scales),
+            ("mapping.lr_semantics", m.lr_semantics),
+        ] {
+            nonneg(k, v)?;
+        }
+        unit("mapping.ssim_weight", m.ssim_weight)?;
+        pos("mapping.adam_eps", m.adam_eps)?;
+        unit(
+            "densify.silhouette_threshold",
+            d.silhouette_threshold as f64,
+        )?;
+        pos("densify.depth_error_factor", d.depth_error_factor as f64)?;
+        unit("prune.min_opacity", p.min_opacity as f64)?;
+        pos("prune.max_scale_fraction", p.max_scale_fraction as f64)?;
+        pos("prune.scene_radius_divisor", p.scene_radius_divisor as f64)?;
+        pos("semantic.sigma_vis", s.sigma_vis as f64)?;
+        unit("semantic.beta", s.beta as f64)?;
+        nonneg("semantic.gamma", s.gamma as f64)?;
+        nonneg("semantic.lambda_edge", s.lambda_edge as f64)?;
+        nonneg("semantic.tau_d", s.tau_d as f64)?;
+        atleast1("eval.every", self.eval.every)?;
+        if let Some(k) = &self.dataset.intrinsics {
+            crate::geom::Intrinsics::new(k.fx, k.fy, k.cx, k.cy, 1, 1)
+                .map_err(|e| Error::config("dataset.intrinsics", e.to_string()))?;
+        }
+        Ok(())
+    }
+
+    /// The run name, or `<dataset folder>-<method>` when `name` is empty.
+    pub fn run_name(&self) -> String {
+        if !self.name.is_empty() {
+            return self.name.clone();
+        }
+        let scene = self
+            .dataset
+            .path
+            .file_name()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "run".into());
+        format!("{scene}-{}", self.method_name())
+    }
+
+    /// Which preset the semantic switches match (or `custom`).
+    pub fn method_name(&self) -> &'static str {
+        for p in Preset::ALL {
+            let mut s = self.semantic.clone();
+            p.apply(&mut s);
+            if s == self.semantic {
+                return p.name();
+            }
+        }
+        "custom"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_spec_constants() {
+        let c = SlamConfig::default();
+        c.validate().unwrap();
+        assert_eq!(c.tracking.iterations, 40);
+        assert_eq!(c.mapping.every, 8);
+        assert_eq!(c.mapping.iterations, 60);
+        assert_eq!(c.mapping.window, 24);
+        assert_eq!(c.mapping.lambda_semantic, 0.01);
+        assert_eq!(c.mapping.adam_eps, 1e-15);
+        assert_eq!(c.prune.min_opacity, 0.005);
+        assert_eq!(c.densify.depth_error_factor, 50.0);
+        assert_eq!(c.semantic, SemanticConfig::default());
+        assert_eq!(c.method_name(), "full");
+    }
+
+    #[test]
+    fn toml_roundtrip_and_partial_files() {
+        let c = SlamConfig::default();
+        let text = c.to_toml().unwrap();
+        assert_eq!(SlamConfig::from_toml_str(&text, Path::new("x")).unwrap(), c);
+        let p = SlamConfig::from_toml_str("[mapping]\nevery = 1\n", Path::new("x")).unwrap();
+        assert_eq!(p.mapping.every, 1);
+        assert_eq!(p.mapping.iterations, 60);
+    }
+
+    #[test]
+    fn file_errors_name_line_and_key() {
+        let e = SlamConfig::from_toml_str("seed = 1\n[mapping]\neverry = 2\n", Path::new("c.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("c.toml:3") && e.contains("everry"), "{e}");
+        let e = SlamConfig::from_toml_str("[tracking]\niterations = \"x\"\n", Path::new("c.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("c.toml:2"), "{e}");
+    }
+
+    #[test]
+    fn overrides() {
+        let sets = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let c = SlamConfig::resolve(
+            None,
+            Some(Preset::Baseline),
+            &sets(&[
+                "mapping.every=1",
+                "dataset.path=data/x y",
+                "dataset.end=10",
+                "semantic.tau_d=0.2",
+            ]),
+        )
+        .unwrap();
+        assert_eq!(c.mapping.every, 1);
+        assert_eq!(c.dataset.path, PathBuf::from("data/x y"));
+        assert_eq!(c.dataset.end, Some(10));
+        assert_eq!(c.semantic.beta, 0.0);
+        assert_eq!(c.semantic.tau_d, 0.2);
+        assert_eq!(c.method_name(), "baseline");
+        assert_eq!(c.run_name(), "x y-baseline");
+        for (bad, needle) in [
+            ("mapping.evry=1", "mapping.evry"),
+            ("nosuch=1", "nosuch"),
+            ("seed.x=1", "seed"),
+            ("mapping.every", "key.sub=value"),
+            ("tracking.iterations=\"many\"", "tracking.iterations"),
+            ("mapping.every=0", "mapping.every"),
+        ] {
+            let e = SlamConfig::resolve(None, None, &sets(&[bad]))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(needle), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn presets() {
+        assert_eq!(Preset::parse("no-scea").unwrap(), Preset::NoScea);
+        assert!(
+            Preset::parse("nope")
+                .unwrap_err()
+                .to_string()
+                .contains("baseline")
+        );
+        for p in Preset::ALL {
+            let c = SlamConfig::resolve(None, Some(p), &[]).unwrap();
+            assert_eq!(c.method_name(), p.name());
+        }
+        // Baseline then full restores β.
+        let mut s = SemanticConfig::default();
+        Preset::Baseline.apply(&mut s);
+        Preset::Full.apply(&mut s);
+        assert_eq!(s, SemanticConfig::default());
+    }
+}

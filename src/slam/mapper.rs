@@ -1,0 +1,186 @@
+//! Mapping: Adam on every Gaussian parameter group over a keyframe window
+//! (SPEC §4). Each iteration renders one window frame drawn by a seeded
+//! ChaCha8 RNG and minimises
+//! `λ_D·mean|D_obs − D| + λ_C·((1 − w)·mean|I − I_obs| + w·(1 − SSIM)) + λ_S·L_sem`
+//! (w = 0.2), the depth term over valid sensor depth, the colour term over
+//! all pixels (SplaTAM's mapping loss), `L_sem` the VCS objective.
+
+use super::config::MappingConfig;
+use super::keyframes::Keyframe;
+use crate::geom::Intrinsics;
+use crate::img::Image;
+use crate::loss::photometric::{Reduction, l1, ssim};
+use crate::loss::semantic::{SemanticConfig, SemanticInputs, semantic_loss};
+use crate::map::GaussianMap;
+use crate::optim::{AdamSettings, MapAdam, MapLearningRates};
+use crate::render::{GradRequest, ImageGrads, RenderRequest, render, render_backward};
+use crate::{Error, Result};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+/// Values of the mapping loss terms on one frame (unweighted, except `total`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MappingTerms {
+    pub depth: f64,
+    pub l1_color: f64,
+    pub ssim: f64,
+    pub semantic: f64,
+    pub total: f64,
+}
+
+/// Statistics of one mapping round.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MappingStats {
+    pub iterations: usize,
+    /// Terms of the first and last iteration.
+    pub first: MappingTerms,
+    pub last: MappingTerms,
+    /// Mean total loss over the iterations.
+    pub mean_total: f64,
+}
+
+/// Learning rates of the config as the optimiser's struct.
+pub fn learning_rates(cfg: &MappingConfig) -> MapLearningRates {
+    MapLearningRates {
+        means: cfg.lr_means,
+        log_scales: cfg.lr_log_scales,
+        quats: cfg.lr_quats,
+        opacity_logits: cfg.lr_opacity,
+        colors: cfg.lr_colors,
+        semantics: cfg.lr_semantics,
+    }
+}
+
+fn axpy(dst: &mut Image, a: f32, src: &Image) {
+    dst.data
+        .iter_mut()
+        .zip(&src.data)
+        .for_each(|(d, s)| *d += a * s);
+}
+
+fn scaled(img: Image, a: f32) -> Image {
+    let mut img = img;
+    img.data.iter_mut().for_each(|v| *v *= a);
+    img
+}
+
+/// The mapping loss of `map` on keyframe `kf` and its image gradients.
+/// Returns the saved forward state for the backward.
+pub fn mapping_loss(
+    map: &GaussianMap,
+    intr: &Intrinsics,
+    kf: &Keyframe,
+    mcfg: &MappingConfig,
+    scfg: &SemanticConfig,
+) -> Result<(MappingTerms, ImageGrads, crate::render::Saved)> {
+    let labels = kf
+        .labels
+        .as_ref()
+        .filter(|_| map.num_classes > 0 && mcfg.lambda_semantic > 0.0);
+    let req = RenderRequest {
+        color: true,
+        depth: true,
+        depth2: labels.is_some(),
+        silhouette: false,
+        semantics: labels.is_some(),
+    };
+    let (out, saved) = render(map, intr, &kf.pose_cw, &req)?;
+    let missing = || Error::invalid("render", "mapping outputs missing");
+    let rc = out.color.as_ref().ok_or_else(missing)?;
+    let rd = out.depth.as_ref().ok_or_else(missing)?;
+    let valid: Vec<bool> = kf.depth.data.iter().map(|&d| d > 0.0).collect();
+    let (ld, gd) = l1(rd, &kf.depth, Some(&valid), Reduction::Mean)?;
+    let (lc, gc) = l1(rc, &kf.color, None, Reduction::Mean)?;
+    let (ss, gss) = ssim(rc, &kf.color)?;
+    let w = mcfg.ssim_weight;
+    let (ldw, lcw) = (mcfg.lambda_depth as f32, mcfg.lambda_color as f32);
+    let mut g_color = scaled(gc, lcw * (1.0 - w as f32));
+    axpy(&mut g_color, -lcw * w as f32, &gss);
+    let mut g_depth = scaled(gd, ldw);
+    let mut terms = MappingTerms {
+        depth: ld,
+        l1_color: lc,
+        ssim: ss,
+        ..Default::default()
+    };
+    let mut grads = ImageGrads::default();
+    if let Some(labels) = labels {
+        let ls = mcfg.lambda_semantic as f32;
+        let (logits, d2) = (
+            out.semantics.as_ref().ok_or_else(missing)?,
+            out.depth2.as_ref().ok_or_else(missing)?,
+        );
+        let inputs = SemanticInputs {
+            logits,
+            depth: rd,
+            depth2: d2,
+            sensor_depth: &kf.depth,
+            labels,
+        };
+        let sl = semantic_loss(&inputs, scfg, false)?;
+        terms.semantic = sl.value;
+        grads.semantics = Some(scaled(sl.grad_logits, ls));
+        if let Some(g) = &sl.grad_depth {
+            axpy(&mut g_depth, ls, g);
+        }
+        grads.depth2 = sl.grad_depth2.map(|g| scaled(g, ls));
+    }
+    terms.total = mcfg.lambda_depth * ld
+        + mcfg.lambda_color * ((1.0 - w) * lc + w * (1.0 - ss))
+        + mcfg.lambda_semantic * terms.semantic;
+    grads.color = Some(g_color);
+    grads.depth = Some(g_depth);
+    Ok((terms, grads, saved))
+}
+
+/// One mapping round of `cfg.iterations` Adam steps (fresh optimiser state)
+/// over `window`; each iteration renders `window[k]`, `k` drawn uniformly by
+/// `rng`. An empty window or map does nothing.
+pub fn map_round(
+    map: &mut GaussianMap,
+    intr: &Intrinsics,
+    window: &[&Keyframe],
+    mcfg: &MappingConfig,
+    scfg: &SemanticConfig,
+    rng: &mut ChaCha8Rng,
+) -> Result<MappingStats> {
+    let mut st = MappingStats::default();
+    if window.is_empty() || map.is_empty() {
+        return Ok(st);
+    }
+    let settings = AdamSettings {
+        eps: mcfg.adam_eps,
+        ..Default::default()
+    };
+    let mut opt = MapAdam::new(map, &learning_rates(mcfg), settings);
+    let mut sum = 0.0;
+    for it in 0..mcfg.iterations {
+        // u32 range: the same draw on every platform.
+        let k = rng.random_range(0..window.len() as u32) as usize;
+        let kf = window[k];
+        let (terms, grads, saved) = mapping_loss(map, intr, kf, mcfg, scfg)?;
+        if it == 0 {
+            st.first = terms;
+        }
+        st.last = terms;
+        sum += terms.total;
+        let g = render_backward(
+            map,
+            intr,
+            &kf.pose_cw,
+            &saved,
+            &grads,
+            GradRequest {
+                params: true,
+                pose: false,
+            },
+        )?;
+        let gp = g
+            .params
+            .ok_or_else(|| Error::invalid("render_backward", "parameter gradients missing"))?;
+        opt.step(map, &gp)?;
+        st.iterations = it + 1;
+    }
+    st.mean_total = sum / st.iterations.max(1) as f64;
+    Ok(st)
+}
