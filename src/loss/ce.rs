@@ -48,7 +48,12 @@ pub(crate) fn fidelity(
     grad: Option<&mut Image>,
     want_probs: bool,
 ) -> Fidelity {
-    let (w, h, c, n) = (logits.width, logits.height, logits.channels, logits.plane_len());
+    let (w, h, c, n) = (
+        logits.width,
+        logits.height,
+        logits.channels,
+        logits.plane_len(),
+    );
     let mut ce = vec![0.0f32; n];
     let mut probs = want_probs.then(|| Image::zeros(w, h, c));
     if n == 0 || c == 0 {

@@ -193,7 +193,11 @@ pub(crate) fn edge_term(
 ) -> EdgeTerm {
     let (w, h, n) = (depth.width, depth.height, depth.plane_len());
     let (dgx, dgy) = sobel(&depth.data, w, h);
-    let ed: Vec<f32> = dgx.iter().zip(&dgy).map(|(&a, &b)| magnitude(a, b, eps)).collect();
+    let ed: Vec<f32> = dgx
+        .iter()
+        .zip(&dgy)
+        .map(|(&a, &b)| magnitude(a, b, eps))
+        .collect();
     // First pixel holding the maximum (strict comparison, row-major order).
     let (mut arg, mut emax) = (0usize, 0.0f32);
     for (p, &e) in ed.iter().enumerate() {
@@ -228,25 +232,22 @@ pub(crate) fn edge_term(
         if n == 0 {
             return g;
         }
-        g.data
-            .par_chunks_mut(n)
-            .enumerate()
-            .for_each(|(c, plane)| {
-                let c = c as u32;
-                if !sem.channel.iter().any(|&k| k == c) {
-                    return; // never the arg-max: no gradient
+        g.data.par_chunks_mut(n).enumerate().for_each(|(c, plane)| {
+            let c = c as u32;
+            if !sem.channel.iter().any(|&k| k == c) {
+                return; // never the arg-max: no gradient
+            }
+            let mut gx = vec![0.0f32; n];
+            let mut gy = vec![0.0f32; n];
+            for p in 0..n {
+                if sem.channel[p] == c && hinge[p] > 0.0 {
+                    let k = coef * hinge[p] / sem.magnitude[p];
+                    gx[p] = k * sem.gx[p];
+                    gy[p] = k * sem.gy[p];
                 }
-                let mut gx = vec![0.0f32; n];
-                let mut gy = vec![0.0f32; n];
-                for p in 0..n {
-                    if sem.channel[p] == c && hinge[p] > 0.0 {
-                        let k = coef * hinge[p] / sem.magnitude[p];
-                        gx[p] = k * sem.gx[p];
-                        gy[p] = k * sem.gy[p];
-                    }
-                }
-                plane.copy_from_slice(&sobel_adjoint(&gx, &gy, w, h));
-            });
+            }
+            plane.copy_from_slice(&sobel_adjoint(&gx, &gy, w, h));
+        });
         g
     });
     let grad_depth = (want_grad && depth_grad && n > 0).then(|| {
@@ -299,7 +300,10 @@ mod tests {
             .sum();
         let at = sobel_adjoint(&gx, &gy, w, h);
         let rhs: f64 = (0..w * h).map(|i| (x[i] * at[i]) as f64).sum();
-        assert!((lhs - rhs).abs() < 1e-4 * lhs.abs().max(1.0), "{lhs} vs {rhs}");
+        assert!(
+            (lhs - rhs).abs() < 1e-4 * lhs.abs().max(1.0),
+            "{lhs} vs {rhs}"
+        );
     }
 
     #[test]

@@ -191,7 +191,11 @@ pub fn ssim(pred: &Image, target: &Image) -> Result<(f64, Image)> {
         let yy: Vec<f32> = y.iter().map(|v| v * v).collect();
         let xy: Vec<f32> = x.iter().zip(y).map(|(a, b)| a * b).collect();
         let (mx, my) = (blur(x, w, h, &g), blur(y, w, h, &g));
-        let (exx, eyy, exy) = (blur(&xx, w, h, &g), blur(&yy, w, h, &g), blur(&xy, w, h, &g));
+        let (exx, eyy, exy) = (
+            blur(&xx, w, h, &g),
+            blur(&yy, w, h, &g),
+            blur(&xy, w, h, &g),
+        );
         let mut da = vec![0.0f32; n];
         let mut db = vec![0.0f32; n];
         let mut dc = vec![0.0f32; n];
@@ -229,7 +233,11 @@ pub fn ssim(pred: &Image, target: &Image) -> Result<(f64, Image)> {
             })
             .collect();
         total += row_sums.iter().sum::<f64>();
-        let (ga, gb, gc) = (blur(&da, w, h, &g), blur(&db, w, h, &g), blur(&dc, w, h, &g));
+        let (ga, gb, gc) = (
+            blur(&da, w, h, &g),
+            blur(&db, w, h, &g),
+            blur(&dc, w, h, &g),
+        );
         grad.plane_mut(c)
             .par_chunks_mut(w)
             .enumerate()

@@ -128,7 +128,12 @@ impl SemanticConfig {
             "in [0, 1]",
         )?;
         check("gamma", self.gamma, self.gamma >= 0.0, ">= 0")?;
-        check("lambda_edge", self.lambda_edge, self.lambda_edge >= 0.0, ">= 0")?;
+        check(
+            "lambda_edge",
+            self.lambda_edge,
+            self.lambda_edge >= 0.0,
+            ">= 0",
+        )?;
         check("tau_d", self.tau_d, self.tau_d >= 0.0, ">= 0")?;
         check("edge_eps", self.edge_eps, self.edge_eps > 0.0, "> 0")
     }
@@ -189,8 +194,10 @@ pub struct SemanticLoss {
 /// Checks shapes, finiteness and label range; returns the labelled count.
 fn validate_inputs(inp: &SemanticInputs) -> Result<usize> {
     let (w, h, c) = (inp.logits.width, inp.logits.height, inp.logits.channels);
-    inp.depth.check_shape("rendered depth (vs logits)", w, h, 1)?;
-    inp.depth2.check_shape("rendered depth² (vs logits)", w, h, 1)?;
+    inp.depth
+        .check_shape("rendered depth (vs logits)", w, h, 1)?;
+    inp.depth2
+        .check_shape("rendered depth² (vs logits)", w, h, 1)?;
     inp.sensor_depth
         .check_shape("sensor depth (vs logits)", w, h, 1)?;
     if inp.labels.width != w || inp.labels.height != h || inp.labels.data.len() != w * h {
@@ -274,7 +281,12 @@ pub fn semantic_loss(
     cfg.validate()?;
     let n_lab = validate_inputs(inputs)?;
     let logits = inputs.logits;
-    let (w, h, c, n) = (logits.width, logits.height, logits.channels, logits.plane_len());
+    let (w, h, c, n) = (
+        logits.width,
+        logits.height,
+        logits.channels,
+        logits.plane_len(),
+    );
     let rho_path = !cfg.stop_grad_rho && cfg.beta != 0.0 && (cfg.vcsu || cfg.cauw);
     let edge_depth_path = cfg.scea && !cfg.stop_grad_edge_depth;
     let rel = reliability(
@@ -285,7 +297,11 @@ pub fn semantic_loss(
         rho_path,
     );
     // 1 − β(1 − ρ): exactly 1 where ρ = 1 or β = 0.
-    let weight: Vec<f32> = rel.rho.iter().map(|&r| 1.0 - cfg.beta * (1.0 - r)).collect();
+    let weight: Vec<f32> = rel
+        .rho
+        .iter()
+        .map(|&r| 1.0 - cfg.beta * (1.0 - r))
+        .collect();
     let edges_needed = cfg.scea || want_maps;
     let need_probs = edges_needed && cfg.edge_source == EdgeSource::Probabilities;
     let mut grad_logits = Image::zeros(w, h, c);

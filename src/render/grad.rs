@@ -134,8 +134,7 @@ pub(crate) fn backward(
             let pos = bins.order[rank] as usize;
             let id = saved.ids[pos] as usize;
             let mut sum = vec![0.0f32; gstride];
-            for &slot in &bins.splat_slots[bins.splat_offsets[rank]..bins.splat_offsets[rank + 1]]
-            {
+            for &slot in &bins.splat_slots[bins.splat_offsets[rank]..bins.splat_offsets[rank + 1]] {
                 let r = &inst_grads[slot as usize * gstride..(slot as usize + 1) * gstride];
                 for (s, v) in sum.iter_mut().zip(r) {
                     *s += v;

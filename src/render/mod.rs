@@ -194,7 +194,10 @@ fn check_inputs(map: &GaussianMap, intr: &Intrinsics, pose_cw: &Pose) -> Result<
         return Err(Error::invalid("render", "pose T_cw is not finite"));
     }
     if map.len() >= u32::MAX as usize / 2 {
-        return Err(Error::invalid("render", "too many Gaussians for u32 indices"));
+        return Err(Error::invalid(
+            "render",
+            "too many Gaussians for u32 indices",
+        ));
     }
     Ok(())
 }

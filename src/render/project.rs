@@ -336,17 +336,22 @@ pub(crate) fn project_backward(
             let [qw, qx, qy, qz] = qn;
             // ⟨R̄, ∂R/∂q_k⟩ for the normalised quaternion.
             let dw = 2.0
-                * (-qz * rbe(0, 1) + qy * rbe(0, 2) + qz * rbe(1, 0) - qx * rbe(1, 2)
+                * (-qz * rbe(0, 1) + qy * rbe(0, 2) + qz * rbe(1, 0)
+                    - qx * rbe(1, 2)
                     - qy * rbe(2, 0)
                     + qx * rbe(2, 1));
             let dx = 2.0
-                * (qy * rbe(0, 1) + qz * rbe(0, 2) + qy * rbe(1, 0) - 2.0 * qx * rbe(1, 1)
+                * (qy * rbe(0, 1) + qz * rbe(0, 2) + qy * rbe(1, 0)
+                    - 2.0 * qx * rbe(1, 1)
                     - qw * rbe(1, 2)
                     + qz * rbe(2, 0)
                     + qw * rbe(2, 1)
                     - 2.0 * qx * rbe(2, 2));
             let dy = 2.0
-                * (-2.0 * qy * rbe(0, 0) + qx * rbe(0, 1) + qw * rbe(0, 2) + qx * rbe(1, 0)
+                * (-2.0 * qy * rbe(0, 0)
+                    + qx * rbe(0, 1)
+                    + qw * rbe(0, 2)
+                    + qx * rbe(1, 0)
                     + qz * rbe(1, 2)
                     - qw * rbe(2, 0)
                     + qz * rbe(2, 1)

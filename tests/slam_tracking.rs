@@ -1,0 +1,84 @@
+//! Tracking recovers a known pose perturbation against a fixed map.
+
+mod slam_common;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use slam_common::*;
+use vcs_slam::geom::Pose;
+use vcs_slam::map::gaussians::SeedOptions;
+use vcs_slam::map::{GaussianMap, ScaleKind};
+use vcs_slam::render::{RenderRequest, render};
+use vcs_slam::slam::config::{MappingConfig, TrackingConfig};
+use vcs_slam::slam::keyframes::Keyframe;
+use vcs_slam::slam::mapper::map_round;
+use vcs_slam::slam::tracker::track;
+
+fn err(a: &Pose, b: &Pose) -> (f64, f64) {
+    let d = a.inverse().compose(b);
+    (d.translation.length(), d.rotation_angle())
+}
+
+#[test]
+fn tracking_recovers_a_perturbation() {
+    let intr = intrinsics(80, 60);
+    let f0 = frame(0, &intr, &Pose::IDENTITY);
+    let mut map = GaussianMap::new(ScaleKind::Isotropic, CLASSES);
+    map.seed_from_rgbd(
+        &f0.color,
+        &f0.depth,
+        f0.labels.as_ref(),
+        &intr,
+        &Pose::IDENTITY,
+        None,
+        1,
+        &SeedOptions::default(),
+    )
+    .unwrap();
+    // Fit the map to frame 0 first, as the system does.
+    let kf = Keyframe {
+        index: 0,
+        pose_cw: Pose::IDENTITY,
+        color: f0.color.clone(),
+        depth: f0.depth.clone(),
+        labels: f0.labels.clone(),
+    };
+    let mcfg = MappingConfig {
+        iterations: 60,
+        ..Default::default()
+    };
+    let st = map_round(
+        &mut map,
+        &intr,
+        &[&kf],
+        &mcfg,
+        &Default::default(),
+        &mut ChaCha8Rng::seed_from_u64(0),
+    )
+    .unwrap();
+    assert!(st.last.total < st.first.total, "{st:?}");
+    // The camera truly moved by 2 cm and ~1°; tracking starts at identity.
+    // The observation is the fixed map's own rendering at the true pose, so
+    // the test measures the tracker alone (map quality is the end-to-end
+    // test's business).
+    let gt_wc = Pose::exp(&[0.015, -0.01, 0.008, 0.01, -0.012, 0.004]);
+    let gt_cw = gt_wc.inverse();
+    let (obs, _) = render(&map, &intr, &gt_cw, &RenderRequest::TRACKING).unwrap();
+    let (color, depth) = (obs.color.unwrap(), obs.depth.unwrap());
+    let (t0, r0) = err(&Pose::IDENTITY, &gt_cw);
+    let cfg = TrackingConfig {
+        iterations: 100,
+        ..Default::default()
+    };
+    let start = std::time::Instant::now();
+    let tr = track(&map, &intr, &color, &depth, &Pose::IDENTITY, &cfg).unwrap();
+    let dt = start.elapsed().as_secs_f64();
+    let (t1, r1) = err(&tr.pose_cw, &gt_cw);
+    eprintln!(
+        "init err {:.4} m {:.4} rad -> {:.5} m {:.5} rad; loss {} -> {} ({} px) in {dt:.2}s",
+        t0, r0, t1, r1, tr.initial_loss, tr.loss, tr.pixels
+    );
+    assert!(tr.loss < tr.initial_loss);
+    assert!(t1 < 0.05 * t0 && t1 < 1e-3, "translation error {t1}");
+    assert!(r1 < 0.05 * r0 && r1 < 1e-3, "rotation error {r1}");
+}
