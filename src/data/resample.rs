@@ -6,6 +6,7 @@
 //! interpolated id is a different class).
 
 use crate::img::{Image, LabelMap};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Colour resampling filter.
@@ -79,18 +80,25 @@ pub fn resize_color(img: &Image, width: usize, height: usize, filter: ResizeFilt
     for c in 0..img.channels {
         let src = img.plane(c);
         // Horizontal pass into `tmp` (src height x dst width), then vertical.
-        for y in 0..img.height {
+        // Rows are independent, so rayon over rows cannot change any value.
+        tmp.par_chunks_mut(width).enumerate().for_each(|(y, t)| {
             let row = &src[y * img.width..(y + 1) * img.width];
-            for (x, taps) in wx.iter().enumerate() {
-                tmp[y * width + x] = taps.iter().map(|&(i, w)| row[i] * w).sum();
+            for (tx, taps) in t.iter_mut().zip(&wx) {
+                *tx = taps.iter().map(|&(i, w)| row[i] * w).sum();
             }
-        }
-        let dst = out.plane_mut(c);
-        for (y, taps) in wy.iter().enumerate() {
-            for x in 0..width {
-                dst[y * width + x] = taps.iter().map(|&(i, w)| tmp[i * width + x] * w).sum();
-            }
-        }
+        });
+        let tmp = &tmp;
+        out.plane_mut(c)
+            .par_chunks_mut(width)
+            .zip(&wy)
+            .for_each(|(d, taps)| {
+                for &(i, w) in taps {
+                    let t = &tmp[i * width..(i + 1) * width];
+                    for (dv, &tv) in d.iter_mut().zip(t) {
+                        *dv += tv * w;
+                    }
+                }
+            });
     }
     out
 }
@@ -180,5 +188,32 @@ mod tests {
         let r = resize_color(&img, 5, 3, ResizeFilter::Area);
         let mean = |i: &Image| i.data.iter().map(|&v| v as f64).sum::<f64>() / i.data.len() as f64;
         assert!((mean(&img) - mean(&r)).abs() < 1e-3);
+    }
+
+    #[test]
+    fn same_bits_for_any_thread_count() {
+        let mut img = Image::zeros(131, 77, 3);
+        for (i, v) in img.data.iter_mut().enumerate() {
+            *v = ((i * 7919) % 1000) as f32 / 999.0;
+        }
+        let run = |n: usize, f: ResizeFilter| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap()
+                .install(|| resize_color(&img, 50, 29, f))
+        };
+        for f in [ResizeFilter::Bilinear, ResizeFilter::Area] {
+            let a = run(1, f);
+            for n in [2, 3, 7] {
+                let b = run(n, f);
+                assert!(
+                    a.data
+                        .iter()
+                        .zip(&b.data)
+                        .all(|(x, y)| x.to_bits() == y.to_bits())
+                );
+            }
+        }
     }
 }
