@@ -21,6 +21,14 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
+    /// Run SLAM (default: the full method on the default synthetic scene,
+    /// generated on first use) and write runs/<name>/ with metrics.
+    Run(cli::run::Args),
+    /// The paper's ablation on the corrupted-label benchmark scenes:
+    /// full, no-vcsu, no-scea, no-cauw, baseline; writes Markdown tables.
+    Ablate(cli::ablate::Args),
+    /// Frames per second of the full loop on a benchmark scene.
+    Bench(cli::bench::Args),
     /// Render a map from a camera (colour, depth, silhouette, semantics).
     Render(cli::render::Args),
     /// Generate a synthetic RGB-D + semantics sequence.
@@ -37,6 +45,9 @@ fn main() -> anyhow::Result<()> {
             .build_global()?;
     }
     match cli.cmd {
+        Cmd::Run(a) => cli::run::main(a),
+        Cmd::Ablate(a) => cli::ablate::main(a),
+        Cmd::Bench(a) => cli::bench::main(a),
         Cmd::Render(a) => cli::render::main(a),
         Cmd::Synth(a) => cli::synth::main(a),
         Cmd::Eval(a) => cli::eval::main(a),

@@ -1,5 +1,8 @@
 //! One file per subcommand: its clap arguments and its `main`.
 
+pub mod ablate;
+pub mod bench;
 pub mod eval;
 pub mod render;
+pub mod run;
 pub mod synth;

@@ -185,21 +185,26 @@ impl Default for PruneConfig {
     }
 }
 
-/// Which frames are rendered and evaluated after the run (SPEC §5).
+/// Evaluation after the run. The eval frames are fixed by SPEC §5 (frame 0
+/// and every `t` with `(t + 1) % 5 == 0`, [`crate::eval::is_eval_frame`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EvalConfig {
-    /// Frame 0 and every frame with `(t + 1) % every == 0`.
-    pub every: usize,
-    /// Write the renders of the eval frames.
-    pub write_renders: bool,
+    /// Render the eval frames and compute the image and semantic metrics
+    /// (off: trajectory metrics only).
+    pub renders: bool,
+    /// Depth-inconsistent threshold on `|rendered − sensor|`, metres.
+    pub depth_threshold: f64,
+    /// Boundary F1 tolerance, pixels.
+    pub boundary_tolerance: f64,
 }
 
 impl Default for EvalConfig {
     fn default() -> Self {
         Self {
-            every: 5,
-            write_renders: true,
+            renders: true,
+            depth_threshold: 0.05,
+            boundary_tolerance: 3.0,
         }
     }
 }
@@ -484,7 +489,8 @@ impl SlamConfig {
         nonneg("semantic.gamma", s.gamma as f64)?;
         nonneg("semantic.lambda_edge", s.lambda_edge as f64)?;
         nonneg("semantic.tau_d", s.tau_d as f64)?;
-        atleast1("eval.every", self.eval.every)?;
+        nonneg("eval.depth_threshold", self.eval.depth_threshold)?;
+        nonneg("eval.boundary_tolerance", self.eval.boundary_tolerance)?;
         if let Some(k) = &self.dataset.intrinsics {
             crate::geom::Intrinsics::new(k.fx, k.fy, k.cx, k.cy, 1, 1)
                 .map_err(|e| Error::config("dataset.intrinsics", e.to_string()))?;

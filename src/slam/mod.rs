@@ -6,6 +6,7 @@
 //! - [`keyframes`]: keyframe storage and the overlap-ranked window.
 //! - [`mapper`]: the mapping loss and one mapping round.
 //! - [`system`]: the online loop ([`System::process`]).
+//! - [`run`]: a whole run and its output folder; [`export`]: trajectories and renders.
 
 pub mod config;
 pub mod densify;
@@ -16,3 +17,6 @@ pub mod tracker;
 
 pub use config::{Preset, SlamConfig};
 pub use system::{FrameResult, System, Timing};
+pub mod export;
+pub mod run;
+pub mod ablation;

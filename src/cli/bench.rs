@@ -1,0 +1,59 @@
+//! `vcs-slam bench`: frames per second of the full SLAM loop (tracking,
+//! densification, mapping, pruning) on a benchmark scene, without the
+//! evaluation renders. Prints tracking / mapping / SLAM FPS.
+
+use super::run::{ConfigArgs, progress_bar, report};
+use vcs_slam::slam::System;
+
+/// Arguments of `vcs-slam bench`.
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    pub cfg: ConfigArgs,
+    /// Frames to process.
+    #[arg(long, default_value_t = 40, value_name = "N")]
+    pub frames: usize,
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn main(args: Args) -> anyhow::Result<()> {
+    let cfg = args.cfg.resolve(None)?;
+    if let Some(msg) = vcs_slam::slam::run::ensure_dataset(&cfg)? {
+        eprintln!("{msg}");
+    }
+    let (ds, summary) = vcs_slam::data::open_quiet(&cfg.dataset)?;
+    eprintln!("{summary}");
+    let n = args.frames.min(ds.len());
+    let intr = ds.intrinsics();
+    let mut sys = System::new(cfg.clone(), intr, ds.num_classes().unwrap_or(0))?;
+    let pb = progress_bar(args.quiet, "bench");
+    let frames: Vec<_> = (0..n).map(|i| ds.frame(i)).collect::<Result<_, _>>()?;
+    for f in &frames {
+        let r = sys.process(f)?;
+        report(&pb, &r, &sys.timing(), n);
+    }
+    pb.finish_and_clear();
+    let t = sys.timing();
+    let (tf, mf, sf) = t.fps();
+    println!(
+        "{} frames of {} at {}x{} · method {} · tracking {} it, mapping {} it every {} · {} threads",
+        n,
+        ds.name(),
+        intr.width,
+        intr.height,
+        cfg.method_name(),
+        cfg.tracking.iterations,
+        cfg.mapping.iterations,
+        cfg.mapping.every,
+        rayon::current_num_threads()
+    );
+    println!("tracking {tf:.3} FPS · mapping {mf:.3} FPS · SLAM {sf:.3} FPS (frames preloaded)");
+    println!(
+        "per frame: tracking {:.3} s, mapping {:.3} s; final map {} Gaussians",
+        t.tracking_seconds / n as f64,
+        t.mapping_seconds / n as f64,
+        sys.map().len()
+    );
+    Ok(())
+}

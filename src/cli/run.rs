@@ -1,0 +1,103 @@
+//! `vcs-slam run`: the main job. With no arguments it generates (or reuses)
+//! the default synthetic scene and runs the full method on it.
+
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use vcs_slam::slam::run::RunOutput;
+use vcs_slam::slam::{FrameResult, Preset, SlamConfig, Timing};
+
+/// Options shared by `run`, `ablate` and `bench`: where the config comes from.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ConfigArgs {
+    /// TOML config (default: the built-in one, the default synthetic scene).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Override a config key, e.g. `--set mapping.every=1`; repeatable.
+    /// Values are TOML (`1`, `0.5`, `true`, `"text"`; bare words are strings).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+impl ConfigArgs {
+    pub fn resolve(&self, preset: Option<Preset>) -> anyhow::Result<SlamConfig> {
+        Ok(SlamConfig::resolve(self.config.as_deref(), preset, &self.set)?)
+    }
+}
+
+/// Arguments of `vcs-slam run`.
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    pub cfg: ConfigArgs,
+    /// Method preset: full, no-vcsu, no-scea, no-cauw, baseline (applied
+    /// after the config file, before `--set`).
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Process at most N frames.
+    #[arg(long, value_name = "N")]
+    pub frames: Option<usize>,
+    /// Folder that receives `<name>/`.
+    #[arg(long, default_value = "runs", value_name = "DIR")]
+    pub runs: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// A progress bar showing frame, live FPS, loss and map size.
+pub fn progress_bar(quiet: bool, label: &str) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(0);
+    pb.set_style(
+        ProgressStyle::with_template(&format!(
+            "{label} [{{bar:30}}] frame {{pos}}/{{len}} {{msg}} ({{elapsed}}, eta {{eta}})"
+        ))
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    pb
+}
+
+/// Updates `pb` after a frame.
+pub fn report(pb: &ProgressBar, r: &FrameResult, t: &Timing, n: usize) {
+    pb.set_length(n as u64);
+    pb.set_position((r.t + 1) as u64);
+    let (_, _, fps) = t.fps();
+    let loss = r
+        .mapping
+        .map(|m| format!("map loss {:.4}", m.last.total))
+        .or_else(|| r.tracking.map(|k| format!("track loss {:.2}", k.loss)))
+        .unwrap_or_default();
+    pb.set_message(format!(
+        "· {fps:.2} FPS · {loss} · {} Gaussians",
+        r.num_gaussians
+    ));
+}
+
+/// Prepares the dataset (generating the synthetic scene if configured) and runs.
+pub fn execute(
+    cfg: &SlamConfig,
+    runs: &std::path::Path,
+    frames: Option<usize>,
+    pb: &ProgressBar,
+) -> anyhow::Result<RunOutput> {
+    if let Some(msg) = vcs_slam::slam::run::ensure_dataset(cfg)? {
+        pb.println(msg);
+    }
+    let out = vcs_slam::slam::run::run(cfg, runs, frames, &mut |r, t, n| report(pb, r, t, n))?;
+    Ok(out)
+}
+
+pub fn main(args: Args) -> anyhow::Result<()> {
+    let preset = args.preset.as_deref().map(Preset::parse).transpose()?;
+    let cfg = args.cfg.resolve(preset)?;
+    let pb = progress_bar(args.quiet, &cfg.run_name());
+    let out = execute(&cfg, &args.runs, args.frames, &pb)?;
+    pb.finish_and_clear();
+    println!("{}", out.metrics.table());
+    println!("final map: {} Gaussians", out.num_gaussians);
+    println!("wrote {}", out.dir.display());
+    Ok(())
+}
