@@ -210,7 +210,11 @@ impl Default for EvalConfig {
 }
 
 /// The default synthetic scene `vcs-slam run` generates and runs on.
-pub const DEFAULT_SCENE: &str = "synth_room";
+pub const DEFAULT_SCENE: &str = "room0";
+
+/// The corrupted-label benchmark scenes `vcs-slam ablate` runs by default
+/// (`configs/synth/<scene>.toml`, generated into `data/<scene>/`).
+pub const BENCHMARK_SCENES: [&str; 1] = ["room0"];
 
 impl Default for SlamConfig {
     fn default() -> Self {

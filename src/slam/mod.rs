@@ -20,3 +20,4 @@ pub use system::{FrameResult, System, Timing};
 pub mod export;
 pub mod run;
 pub mod ablation;
+pub mod generate;

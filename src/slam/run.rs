@@ -124,6 +124,7 @@ pub fn run(
     }
     let timing = sys.timing();
     let est = write_trajectories(&dir, &timestamps, sys.trajectory_cw(), &gt)?;
+    crate::map::ply::write_ply(&dir.join("map.ply"), sys.map())?;
 
     let renders = if cfg.eval.renders {
         let rdir = dir.join("renders");

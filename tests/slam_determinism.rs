@@ -1,0 +1,68 @@
+//! Same config and seed → bit-identical trajectory and map for 1 and 4
+//! rayon threads (the whole online loop: seeding, tracking, densification,
+//! mapping with semantics, pruning).
+
+mod slam_common;
+
+use slam_common::*;
+use vcs_slam::geom::Pose;
+use vcs_slam::map::GaussianMap;
+use vcs_slam::slam::{SlamConfig, System};
+
+fn run_with(threads: usize) -> (Vec<Pose>, GaussianMap) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let intr = intrinsics(48, 36);
+        let cfg = SlamConfig::resolve(
+            None,
+            None,
+            &[
+                "tracking.iterations=8".into(),
+                "mapping.iterations=6".into(),
+                "mapping.every=3".into(),
+                "mapping.keyframe_every=2".into(),
+                "seed=7".into(),
+            ],
+        )
+        .unwrap();
+        let mut sys = System::new(cfg, intr, CLASSES).unwrap();
+        for i in 0..7 {
+            sys.process(&frame(i, &intr, &trajectory(i))).unwrap();
+        }
+        (sys.trajectory_cw().to_vec(), sys.map().clone())
+    })
+}
+
+#[test]
+fn identical_bits_for_1_and_4_threads() {
+    let (t1, m1) = run_with(1);
+    let (t4, m4) = run_with(4);
+    assert_eq!(t1.len(), 7);
+    for (a, b) in t1.iter().zip(&t4) {
+        // Pose is f64; compare bit patterns, not values within a tolerance.
+        let bits = |p: &Pose| {
+            [p.rotation.x, p.rotation.y, p.rotation.z, p.rotation.w, p.translation.x, p.translation.y, p.translation.z]
+                .map(f64::to_bits)
+        };
+        assert_eq!(bits(a), bits(b));
+    }
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(m1.len(), m4.len());
+    assert!(m1.len() > 0);
+    for (a, b) in [
+        (&m1.means, &m4.means),
+        (&m1.log_scales, &m4.log_scales),
+        (&m1.quats, &m4.quats),
+        (&m1.opacity_logits, &m4.opacity_logits),
+        (&m1.colors, &m4.colors),
+        (&m1.semantics, &m4.semantics),
+    ] {
+        assert_eq!(bits(a), bits(b));
+    }
+    assert_eq!(m1.added_at, m4.added_at);
+    // The run did real work: the map changed from its seed and grew.
+    assert!(m1.added_at.iter().any(|&t| t > 0), "densification never added");
+}
