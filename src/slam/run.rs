@@ -94,8 +94,11 @@ pub fn run(
     let mut log = std::io::BufWriter::new(
         std::fs::File::create(&log_path).map_err(|e| Error::io(&log_path, e))?,
     );
+    // Flushed per line so `tail -f log.txt` follows a long run.
     let mut logln = |s: &str| -> Result<()> {
-        writeln!(log, "{s}").map_err(|e| Error::io(&log_path, e))
+        writeln!(log, "{s}")
+            .and_then(|_| log.flush())
+            .map_err(|e| Error::io(&log_path, e))
     };
     logln(&summary)?;
     logln(&format!(
@@ -160,7 +163,6 @@ pub fn run(
     ))?;
     logln(&metrics.table())?;
     drop(logln);
-    log.flush().map_err(|e| Error::io(&log_path, e))?;
     Ok(RunOutput {
         dir,
         metrics,
