@@ -91,7 +91,7 @@ impl Bvh {
         let t1 = (n.max - o) * inv_d;
         let tn = t0.min(t1).max_element().max(0.0);
         let tf = t0.max(t1).min_element();
-        (tn <= tf && tn < tmax).then_some(tn)
+        (tn <= tf && tn <= tmax).then_some(tn)
     }
 
     /// Closest object hit with `t < tmax`: (t, outward normal, object index).
@@ -112,9 +112,7 @@ impl Bvh {
         // against the current best, not re-intersected.
         let mut stack = [(0u32, 0.0f32); 64];
         let mut sp = 0usize;
-        let Some(t0) = Self::enter(&self.nodes[0], o, inv_d, best_t) else {
-            return None;
-        };
+        let t0 = Self::enter(&self.nodes[0], o, inv_d, best_t)?;
         stack[sp] = (0, t0);
         sp += 1;
         while sp > 0 {
