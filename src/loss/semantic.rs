@@ -325,13 +325,13 @@ pub fn semantic_loss(
         // ∂L_fid/∂ρ_p = β·CE_p/N_lab (CE_p = 0 at unlabelled pixels).
         let k = (cfg.beta as f64 / n_lab as f64) as f32;
         if let Some(gd) = grad_depth.as_mut() {
-            for p in 0..n {
-                gd[p] += k * fid.ce[p] * rel.drho_dd[p];
+            for ((g, &ce), &dr) in gd.iter_mut().zip(&fid.ce).zip(&rel.drho_dd) {
+                *g += k * ce * dr;
             }
         }
         if let Some(gd2) = grad_depth2.as_mut() {
-            for p in 0..n {
-                gd2[p] += k * fid.ce[p] * rel.drho_dd2[p];
+            for ((g, &ce), &dr) in gd2.iter_mut().zip(&fid.ce).zip(&rel.drho_dd2) {
+                *g += k * ce * dr;
             }
         }
     }
