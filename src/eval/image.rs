@@ -66,6 +66,7 @@ pub fn psnr_splatam_compat(
 ) -> Result<f64> {
     check_pair("PSNR input", rendered, reference)?;
     sensor_depth.check_shape("sensor depth", rendered.width, rendered.height, 1)?;
+    sensor_depth.check_finite("sensor depth")?;
     let n = rendered.plane_len();
     let mask = sensor_depth.plane(0);
     let mut total = 0.0;
@@ -150,19 +151,18 @@ fn filter(p: &[f64], w: usize, h: usize, mode: Mode) -> (Vec<f64>, usize, usize)
             Mode::Valid => Some(o + t),
         }
     };
+    // Horizontal pass on a zero-padded copy of each row, so the inner loop is
+    // a branch-free 11-tap dot product.
+    let pad = if mode == Mode::Same { r } else { 0 };
     let mut tmp = vec![0.0; ow * h];
     tmp.par_chunks_mut(ow.max(1))
         .enumerate()
         .for_each(|(y, row)| {
-            let src = &p[y * w..(y + 1) * w];
+            let mut src = vec![0.0; w + 2 * pad];
+            src[pad..pad + w].copy_from_slice(&p[y * w..(y + 1) * w]);
             for (x, o) in row.iter_mut().enumerate() {
-                let mut acc = 0.0;
-                for (t, kt) in k.iter().enumerate() {
-                    if let Some(i) = off(x, t).filter(|&i| i < w) {
-                        acc += kt * src[i];
-                    }
-                }
-                *o = acc;
+                let win = &src[x..x + SSIM_WINDOW];
+                *o = k.iter().zip(win).map(|(a, b)| a * b).sum();
             }
         });
     let mut out = vec![0.0; ow * oh];
@@ -230,6 +230,29 @@ pub fn ssim(rendered: &Image, reference: &Image) -> Result<f64> {
         .iter()
         .zip(&pb)
         .map(|(a, b)| ssim_plane(a, b, w, h, Mode::Same).0)
+        .sum();
+    Ok(s / rendered.channels as f64)
+}
+
+/// SSIM over full windows only (no padding; the map is (W−10)×(H−10)), same
+/// window and constants as [`ssim`]. Equals scikit-image's
+/// `structural_similarity(gaussian_weights=True, sigma=1.5,
+/// use_sample_covariance=False, data_range=1)`; an independent cross-check
+/// and the single-scale term of [`ms_ssim`]. Errors when a side is < 11 px.
+pub fn ssim_valid(rendered: &Image, reference: &Image) -> Result<f64> {
+    check_pair("SSIM input", rendered, reference)?;
+    let (w, h) = (rendered.width, rendered.height);
+    if w.min(h) < SSIM_WINDOW {
+        return Err(Error::invalid(
+            "SSIM input",
+            format!("image is {w}x{h}; an unpadded window needs both sides ≥ {SSIM_WINDOW}"),
+        ));
+    }
+    let (pa, pb) = (planes_f64(rendered), planes_f64(reference));
+    let s: f64 = pa
+        .iter()
+        .zip(&pb)
+        .map(|(a, b)| ssim_plane(a, b, w, h, Mode::Valid).0)
         .sum();
     Ok(s / rendered.channels as f64)
 }
