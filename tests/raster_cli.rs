@@ -28,16 +28,28 @@ fn camera_json_reads_row_major_camera_to_world() {
     let c = pose_cw.camera_centre();
     assert!((c.x - 0.1).abs() < 1e-12 && (c.z + 0.5).abs() < 1e-12);
     for (bad, key) in [
-        (CAMERA.replace("\"fx\": 40.0", "\"fx\": \"a\""), "intrinsics.fx"),
-        (CAMERA.replace("\"width\": 32", "\"width\": 0"), "intrinsics.width"),
+        (
+            CAMERA.replace("\"fx\": 40.0", "\"fx\": \"a\""),
+            "intrinsics.fx",
+        ),
+        (
+            CAMERA.replace("\"width\": 32", "\"width\": 0"),
+            "intrinsics.width",
+        ),
         (CAMERA.replace("0, 0, 0, 1]", "0, 0, 1]"), "camera_to_world"),
-        (CAMERA.replace("[1, 0, 0, 0.1", "[2, 0, 0, 0.1"), "camera_to_world"),
+        (
+            CAMERA.replace("[1, 0, 0, 0.1", "[2, 0, 0, 0.1"),
+            "camera_to_world",
+        ),
         (CAMERA.replace("camera_to_world", "pose"), "camera_to_world"),
         ("{ not json".to_string(), "invalid JSON"),
     ] {
         std::fs::write(&p, &bad).unwrap();
         let e = read_camera_json(&p).unwrap_err().to_string();
-        assert!(e.contains(key) && e.contains("camera.json"), "`{e}` should name `{key}`");
+        assert!(
+            e.contains(key) && e.contains("camera.json"),
+            "`{e}` should name `{key}`"
+        );
     }
 }
 
@@ -49,8 +61,16 @@ fn render_command_writes_all_images() {
         let f = i as f32;
         let mut sem = [0.0; 4];
         sem[1 + i % 3] = 3.0;
-        m.push([0.1 * f - 0.2, 0.05 * f, 1.5], &[-3.0], [1.0, 0.0, 0.0, 0.0], 2.0, [0.9, 0.2 * f, 0.1], &sem, 0)
-            .unwrap();
+        m.push(
+            [0.1 * f - 0.2, 0.05 * f, 1.5],
+            &[-3.0],
+            [1.0, 0.0, 0.0, 0.0],
+            2.0,
+            [0.9, 0.2 * f, 0.1],
+            &sem,
+            0,
+        )
+        .unwrap();
     }
     write_ply(&d.join("map.ply"), &m).unwrap();
     std::fs::write(d.join("camera.json"), CAMERA).unwrap();
@@ -64,7 +84,11 @@ fn render_command_writes_all_images() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     for f in ["color.png", "depth.exr", "silhouette.png", "semantic.png"] {
         assert!(out.join(f).exists(), "{f} missing");
     }

@@ -49,7 +49,13 @@ fn check_scene(
         assert!(dec.pixels.iter().flatten().any(|d| d.1), "no clamped pixel");
     }
     let (all, _) = render(map, k, pose, &RenderRequest::ALL).map_err(|e| e.to_string())?;
-    compare_images(&fast_planar(&all, map.num_classes, n), &ref_img, n, 1e-4, n / 500 + 1)?;
+    compare_images(
+        &fast_planar(&all, map.num_classes, n),
+        &ref_img,
+        n,
+        1e-4,
+        n / 500 + 1,
+    )?;
 
     let (g, ig) = random_upstream(&rm, k, up, seed);
     let (_, saved) = render(map, k, pose, &up.request()).map_err(|e| e.to_string())?;
@@ -80,7 +86,9 @@ fn hand_scene(kind: ScaleKind, c: usize) -> GaussianMap {
         ([1.9, 0.2, 2.2], -2.6, 1.0),
     ];
     for (i, (mu, ls, op)) in specs.iter().enumerate() {
-        let sc: Vec<f32> = (0..d).map(|j| ls + 0.25 * j as f32 - 0.1 * (i % 3) as f32).collect();
+        let sc: Vec<f32> = (0..d)
+            .map(|j| ls + 0.25 * j as f32 - 0.1 * (i % 3) as f32)
+            .collect();
         let q = [1.0, 0.2 * i as f32, -0.3, 0.1 * (i as f32 - 3.0)];
         let col = [0.2 + 0.1 * i as f32, 0.8 - 0.1 * i as f32, 0.5];
         let sem: Vec<f32> = (0..c).map(|j| (i as f32 - j as f32) * 0.3).collect();
@@ -88,8 +96,16 @@ fn hand_scene(kind: ScaleKind, c: usize) -> GaussianMap {
     }
     // Large and nearly opaque behind the others: several pixels hit the 0.99 clamp.
     let sem: Vec<f32> = (0..c).map(|j| 0.5 - 0.2 * j as f32).collect();
-    m.push([0.05, 0.02, 2.8], &[-0.9, -0.8, -1.0][..d], [0.9, 0.1, 0.3, -0.2], 8.0, [0.3, 0.6, 0.9], &sem, 0)
-        .unwrap();
+    m.push(
+        [0.05, 0.02, 2.8],
+        &[-0.9, -0.8, -1.0][..d],
+        [0.9, 0.1, 0.3, -0.2],
+        8.0,
+        [0.3, 0.6, 0.9],
+        &sem,
+        0,
+    )
+    .unwrap();
     m
 }
 
@@ -118,12 +134,32 @@ fn each_output_channel_as_upstream() {
         semantics: false,
     };
     let ups = [
-        Upstream { color: true, ..none },
-        Upstream { depth: true, ..none },
-        Upstream { depth2: true, ..none },
-        Upstream { silhouette: true, ..none },
-        Upstream { semantics: true, ..none },
-        Upstream { color: true, depth: true, silhouette: true, ..none },
+        Upstream {
+            color: true,
+            ..none
+        },
+        Upstream {
+            depth: true,
+            ..none
+        },
+        Upstream {
+            depth2: true,
+            ..none
+        },
+        Upstream {
+            silhouette: true,
+            ..none
+        },
+        Upstream {
+            semantics: true,
+            ..none
+        },
+        Upstream {
+            color: true,
+            depth: true,
+            silhouette: true,
+            ..none
+        },
     ];
     for kind in [ScaleKind::Isotropic, ScaleKind::Anisotropic] {
         let m = hand_scene(kind, 5);
@@ -170,4 +206,3 @@ proptest! {
             .map_err(TestCaseError::fail)?;
     }
 }
-

@@ -55,8 +55,16 @@ fn culled_gaussians_change_nothing_and_equal_removal() {
             DVec3::new(0.0, -80.0, 3.0),
         ] {
             let w = wc.transform_point(xc).as_vec3().to_array();
-            with.push(w, &[-2.0; 3][..d], [1.0, 0.0, 0.0, 0.0], 3.0, [1.0; 3], &[9.0; 3], 0)
-                .unwrap();
+            with.push(
+                w,
+                &[-2.0; 3][..d],
+                [1.0, 0.0, 0.0, 0.0],
+                3.0,
+                [1.0; 3],
+                &[9.0; 3],
+                0,
+            )
+            .unwrap();
         }
         let (a, ga) = full(&base, &k, &pose, 4);
         let (b, gb) = full(&with, &k, &pose, 4);
@@ -89,8 +97,16 @@ fn single_gaussian_closed_form() {
     let k = Intrinsics::new(50.0, 50.0, 31.0, 23.0, 64, 48).unwrap();
     let (z, s, logit) = (2.0f32, 0.08f32, 0.4f32);
     let mut m = GaussianMap::new(ScaleKind::Isotropic, 2);
-    m.push([0.0, 0.0, z], &[s.ln()], [1.0, 0.0, 0.0, 0.0], logit, [0.2, 0.4, 0.8], &[1.5, -0.5], 0)
-        .unwrap();
+    m.push(
+        [0.0, 0.0, z],
+        &[s.ln()],
+        [1.0, 0.0, 0.0, 0.0],
+        logit,
+        [0.2, 0.4, 0.8],
+        &[1.5, -0.5],
+        0,
+    )
+    .unwrap();
     let (out, _) = render(&m, &k, &Pose::IDENTITY, &RenderRequest::ALL).unwrap();
     let o = 1.0 / (1.0 + (-logit as f64).exp());
     let var = (50.0 * s as f64 / z as f64).powi(2) + 0.3;
@@ -140,16 +156,26 @@ fn bit_identical_for_1_2_4_threads_and_repeated_runs() {
     for kind in [ScaleKind::Isotropic, ScaleKind::Anisotropic] {
         let m = random_scene(3000, 5, kind, &k, &pose, 21);
         let run = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
             pool.install(|| full(&m, &k, &pose, 77))
         };
         let (a, ga) = run(1);
         for threads in [2, 4, 4, 1] {
             let (b, gb) = run(threads);
             let n = k.num_pixels();
-            assert_eq!(fast_planar(&a, 5, n), fast_planar(&b, 5, n), "{threads} threads: image bits");
+            assert_eq!(
+                fast_planar(&a, 5, n),
+                fast_planar(&b, 5, n),
+                "{threads} threads: image bits"
+            );
             assert_eq!(ga.pose, gb.pose, "{threads} threads: pose gradient bits");
-            assert_eq!(ga.params, gb.params, "{threads} threads: parameter gradient bits");
+            assert_eq!(
+                ga.params, gb.params,
+                "{threads} threads: parameter gradient bits"
+            );
         }
     }
 }
@@ -164,7 +190,10 @@ fn tracking_request_and_pose_only() {
     let (_, mut ig) = random_upstream(&rm, &k, Upstream::ALL, 3);
     ig.semantics = None;
     ig.depth2 = None;
-    let want = GradRequest { params: false, pose: true };
+    let want = GradRequest {
+        params: false,
+        pose: true,
+    };
     let g = render_backward(&m, &k, &Pose::IDENTITY, &saved, &ig, want).unwrap();
     assert!(g.params.is_none() && g.pose.is_some());
     // Same pose gradient as with every channel rendered.

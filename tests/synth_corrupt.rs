@@ -96,7 +96,9 @@ fn occlusion_bleeding_spreads_the_nearer_label_behind_edges_only() {
                 // within k px of a pixel more than the threshold nearer.
                 assert_eq!(out.data[i], 8);
                 assert!(d.data[i] > 2.0);
-                let near = dist_to(x, y, |xx, yy| d.data[yy * W + xx] < d.data[i] - 0.05);
+                let near = dist_to(x, y, |xx, yy| {
+                    d.data[yy * W + xx] < d.data[i] - 0.05 * d.data[i]
+                });
                 assert!(near <= k, "({x}, {y}) is {near} px from the edge");
             }
         }

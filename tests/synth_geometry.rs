@@ -166,6 +166,12 @@ fn benchmark_paths_are_smooth_and_inside() {
         }
         let n = (rc.len() - 1) as f64;
         let (mt, mr) = (total_t / n, total_r / n);
+        eprintln!(
+            "{name}: {} classes, mean step {:.2} cm, mean turn {:.2} deg/frame",
+            scene.classes_used().len(),
+            100.0 * mt,
+            mr
+        );
         assert!(mt > 0.01 && mt < 0.02, "{name}: mean step {mt} m");
         assert!(mr > 0.2 && mr < 1.2, "{name}: mean turn {mr} deg");
     }

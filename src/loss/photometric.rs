@@ -125,6 +125,7 @@ pub fn ssim_window() -> [f32; 2 * SSIM_RADIUS + 1] {
 /// own adjoint, which the SSIM backward relies on.
 /// `tmp` and `dst` are caller-owned `w·h` buffers (reused across calls to
 /// avoid page-faulting fresh allocations); both are overwritten.
+/// `ssim_window` is exactly symmetric (computed from `(i − 5)²`).
 fn blur_into(
     src: &[f32],
     w: usize,
@@ -133,37 +134,47 @@ fn blur_into(
     tmp: &mut [f32],
     dst: &mut [f32],
 ) {
-    let r = SSIM_RADIUS as isize;
-    tmp.fill(0.0);
-    dst.fill(0.0);
-    // Horizontal pass: one axpy per tap over the x-range where x+o is inside.
+    let r = SSIM_RADIUS;
+    // The window is symmetric, g[r−o] = g[r+o]: each pass adds pairs
+    // g[r−o]·(in[i−o] + in[i+o]), 6 multiplies per output instead of 11.
+    // Horizontal pass on a zero-padded copy of the row (zero padding).
     tmp.par_chunks_mut(w)
         .zip(src.par_chunks(w))
         .for_each(|(out, row)| {
-            for (k, &gk) in g.iter().enumerate() {
-                let o = k as isize - r;
-                let x0 = (-o).max(0) as usize;
-                let x1 = (w as isize - o.max(0)).max(0) as usize;
-                if x0 >= x1 {
-                    continue;
-                }
-                let inp = &row[(x0 as isize + o) as usize..(x1 as isize + o) as usize];
-                for (a, &b) in out[x0..x1].iter_mut().zip(inp) {
-                    *a += gk * b;
+            let mut pad = vec![0.0f32; w + 2 * r];
+            pad[r..r + w].copy_from_slice(row);
+            for (a, &b) in out.iter_mut().zip(&pad[r..r + w]) {
+                *a = g[r] * b;
+            }
+            for o in 1..=r {
+                let (lo, hi) = (&pad[r - o..r - o + w], &pad[r + o..r + o + w]);
+                for ((a, &u), &v) in out.iter_mut().zip(lo).zip(hi) {
+                    *a += g[r - o] * (u + v);
                 }
             }
         });
     let tmp = &*tmp;
-    // Vertical pass: output row y accumulates input rows y+o in tap order.
+    let row = |y: usize| &tmp[y * w..(y + 1) * w];
+    // Vertical pass: rows outside the image are zero, so a pair with one
+    // missing row adds only the other.
     dst.par_chunks_mut(w).enumerate().for_each(|(y, out)| {
-        for (k, &gk) in g.iter().enumerate() {
-            let yy = y as isize + k as isize - r;
-            if yy < 0 || yy >= h as isize {
-                continue;
-            }
-            let inp = &tmp[yy as usize * w..(yy as usize + 1) * w];
-            for (a, &b) in out.iter_mut().zip(inp) {
-                *a += gk * b;
+        for (a, &b) in out.iter_mut().zip(row(y)) {
+            *a = g[r] * b;
+        }
+        for o in 1..=r {
+            let gk = g[r - o];
+            match (y.checked_sub(o), (y + o < h).then_some(y + o)) {
+                (Some(lo), Some(hi)) => {
+                    for ((a, &u), &v) in out.iter_mut().zip(row(lo)).zip(row(hi)) {
+                        *a += gk * (u + v);
+                    }
+                }
+                (Some(one), None) | (None, Some(one)) => {
+                    for (a, &u) in out.iter_mut().zip(row(one)) {
+                        *a += gk * u;
+                    }
+                }
+                (None, None) => {}
             }
         }
     });

@@ -6,7 +6,7 @@
 //! (or `β = 0`) has weight exactly 1, so with every module off the value is
 //! plain mean CE bit for bit. Means run over labelled pixels (label ≠ 0).
 //! The per-pixel reliability `ρ = M_vis·C` lives in [`super::reliability`],
-//! the edge term in [`super::edge`], the cross entropy in [`super::ce`].
+//! the edge term in [`super::edge`], the cross entropy in the private `ce` module.
 
 use super::ce::{fidelity, softmax_backward_add};
 use super::edge::edge_term;

@@ -57,7 +57,11 @@ pub fn write_ply(path: &Path, map: &GaussianMap) -> Result<()> {
         row.clear();
         row.extend_from_slice(&map.means[3 * i..3 * i + 3]);
         row.extend_from_slice(&[0.0; 3]);
-        row.extend(map.colors[3 * i..3 * i + 3].iter().map(|v| (v - 0.5) / SH_C0));
+        row.extend(
+            map.colors[3 * i..3 * i + 3]
+                .iter()
+                .map(|v| (v - 0.5) / SH_C0),
+        );
         row.push(map.opacity_logits[i]);
         if d == 1 {
             row.extend_from_slice(&[map.log_scales[i]; 3]);
@@ -98,11 +102,19 @@ pub fn read_ply(path: &Path) -> Result<GaussianMap> {
     let end = bytes
         .windows(marker.len())
         .position(|w| w == marker)
-        .ok_or_else(|| perr(None, "no `end_header` line: not a PLY file or truncated header".into()))?;
+        .ok_or_else(|| {
+            perr(
+                None,
+                "no `end_header` line: not a PLY file or truncated header".into(),
+            )
+        })?;
     let header = std::str::from_utf8(&bytes[..end])
         .map_err(|_| perr(None, "header is not UTF-8 text".into()))?;
     let data = &bytes[end + marker.len()..];
-    let mut lines = header.lines().enumerate().map(|(i, l)| (i + 1, l.trim_end_matches('\r')));
+    let mut lines = header
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim_end_matches('\r')));
     if lines.next().map(|l| l.1) != Some("ply") {
         return Err(perr(Some(1), "first line must be `ply`".into()));
     }
@@ -110,6 +122,7 @@ pub fn read_ply(path: &Path) -> Result<GaussianMap> {
     let mut count: Option<usize> = None;
     let mut format_ok = false;
     let mut cols: Vec<Col> = Vec::new();
+    let mut names: Vec<String> = Vec::new();
     for (ln, line) in lines {
         let words: Vec<&str> = line.split_whitespace().collect();
         match words.as_slice() {
@@ -126,10 +139,16 @@ pub fn read_ply(path: &Path) -> Result<GaussianMap> {
                 if count.is_some() {
                     return Err(perr(Some(ln), "second `element vertex`".into()));
                 }
-                count = Some(n.parse().map_err(|_| perr(Some(ln), format!("bad vertex count `{n}`")))?);
+                count = Some(
+                    n.parse()
+                        .map_err(|_| perr(Some(ln), format!("bad vertex count `{n}`")))?,
+                );
             }
             ["element", name, ..] => {
-                return Err(perr(Some(ln), format!("unexpected element `{name}` (only `vertex`)")));
+                return Err(perr(
+                    Some(ln),
+                    format!("unexpected element `{name}` (only `vertex`)"),
+                ));
             }
             ["property", ty, name] => {
                 if count.is_none() {
@@ -156,6 +175,7 @@ pub fn read_ply(path: &Path) -> Result<GaussianMap> {
                     return Err(perr(Some(ln), format!("property `{name}` given twice")));
                 }
                 cols.push(col);
+                names.push(name.to_string());
             }
             ["property", "list", ..] => {
                 return Err(perr(Some(ln), "list properties are not supported".into()));
@@ -164,7 +184,10 @@ pub fn read_ply(path: &Path) -> Result<GaussianMap> {
         }
     }
     if !format_ok {
-        return Err(perr(None, "missing `format binary_little_endian 1.0`".into()));
+        return Err(perr(
+            None,
+            "missing `format binary_little_endian 1.0`".into(),
+        ));
     }
     let n = count.ok_or_else(|| perr(None, "missing `element vertex`".into()))?;
     for (k, name) in STANDARD.iter().enumerate() {
@@ -175,7 +198,13 @@ pub fn read_ply(path: &Path) -> Result<GaussianMap> {
     let c = cols.iter().filter(|c| matches!(c, Col::Sem(_))).count();
     for k in 0..c {
         if !cols.contains(&Col::Sem(k)) {
-            return Err(perr(None, format!("semantic properties must be sem_0..sem_{}; sem_{k} missing", c - 1)));
+            return Err(perr(
+                None,
+                format!(
+                    "semantic properties must be sem_0..sem_{}; sem_{k} missing",
+                    c - 1
+                ),
+            ));
         }
     }
     let np = cols.len();
@@ -188,11 +217,19 @@ pub fn read_ply(path: &Path) -> Result<GaussianMap> {
             format!(
                 "{} data bytes for {n} vertices × {np} float properties (= {need} bytes): {}",
                 data.len(),
-                if data.len() < need { "truncated" } else { "trailing bytes" }
+                if data.len() < need {
+                    "truncated"
+                } else {
+                    "trailing bytes"
+                }
             ),
         ));
     }
-    let kind = if iso { ScaleKind::Isotropic } else { ScaleKind::Anisotropic };
+    let kind = if iso {
+        ScaleKind::Isotropic
+    } else {
+        ScaleKind::Anisotropic
+    };
     let mut map = GaussianMap::new(kind, c);
     let mut std_v = [0.0f32; 17];
     let mut sem = vec![0.0f32; c];
@@ -202,7 +239,10 @@ pub fn read_ply(path: &Path) -> Result<GaussianMap> {
             let o = (i * np + j) * 4;
             let v = f32::from_le_bytes([data[o], data[o + 1], data[o + 2], data[o + 3]]);
             if !v.is_finite() && *col != Col::Ignored {
-                return Err(perr(None, format!("vertex {i}: property {j} is {v} (non-finite)")));
+                return Err(perr(
+                    None,
+                    format!("vertex {i}: property `{}` is {v} (non-finite)", names[j]),
+                ));
             }
             match *col {
                 Col::Std(k) => std_v[k] = v,
@@ -219,12 +259,23 @@ pub fn read_ply(path: &Path) -> Result<GaussianMap> {
             ));
         }
         if !(added >= 0.0 && added <= u32::MAX as f32 && added.fract() == 0.0) {
-            return Err(perr(None, format!("vertex {i}: added_at = {added} is not a frame index")));
+            return Err(perr(
+                None,
+                format!("vertex {i}: added_at = {added} is not a frame index"),
+            ));
         }
         let rgb = [std_v[6], std_v[7], std_v[8]].map(|f| f * SH_C0 + 0.5);
         let q = [std_v[13], std_v[14], std_v[15], std_v[16]];
-        map.push([std_v[0], std_v[1], std_v[2]], &s[..kind.dim()], q, std_v[9], rgb, &sem, added as u32)
-            .map_err(|e| perr(None, format!("vertex {i}: {e}")))?;
+        map.push(
+            [std_v[0], std_v[1], std_v[2]],
+            &s[..kind.dim()],
+            q,
+            std_v[9],
+            rgb,
+            &sem,
+            added as u32,
+        )
+        .map_err(|e| perr(None, format!("vertex {i}: {e}")))?;
     }
     map.validate().map_err(|e| perr(None, e.to_string()))?;
     Ok(map)

@@ -36,8 +36,25 @@ pub(crate) struct TileIn<'a> {
 }
 
 /// Writes one gradient record per instance of the tile into `out`
-/// (`G_FEAT + active.len()` floats each).
+/// (`G_FEAT + active.len()` floats each). Like the forward, an AVX2 build of
+/// the same code is used where the CPU has it (same bits: no FMA).
 pub(crate) fn backward_tile(inp: &TileIn, out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { backward_tile_avx2(inp, out) };
+    }
+    backward_tile_impl(inp, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn backward_tile_avx2(inp: &TileIn, out: &mut [f32]) {
+    backward_tile_impl(inp, out)
+}
+
+#[inline(always)]
+fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
     let nact = inp.active.len();
     let gstride = G_FEAT + nact;
     let TileIn {
@@ -105,7 +122,8 @@ pub(crate) fn backward_tile(inp: &TileIn, out: &mut [f32]) {
                 let gchunk = &g[(base / LANES) * nact * LANES..(base / LANES + 1) * nact * LANES];
                 for (c, &fi) in active.iter().enumerate() {
                     let f = feat[fi];
-                    let gr: &[f32; LANES] = (&gchunk[c * LANES..(c + 1) * LANES]).try_into().unwrap();
+                    let gr: &[f32; LANES] =
+                        (&gchunk[c * LANES..(c + 1) * LANES]).try_into().unwrap();
                     let df: &mut [f32; LANES] =
                         (&mut dfeat[c * LANES..(c + 1) * LANES]).try_into().unwrap();
                     for l in 0..LANES {

@@ -67,8 +67,7 @@ pub fn read_camera_json(path: &Path) -> Result<(Intrinsics, Pose)> {
             .as_f64()
             .ok_or_else(|| perr("camera_to_world", &format!("entry {i} is not a number")))?;
     }
-    let pose_wc =
-        Pose::from_row_major(&a).map_err(|e| perr("camera_to_world", &e.to_string()))?;
+    let pose_wc = Pose::from_row_major(&a).map_err(|e| perr("camera_to_world", &e.to_string()))?;
     Ok((intr, pose_wc.inverse()))
 }
 

@@ -103,7 +103,13 @@ pub(crate) fn chunk_range(rec: &[f32], ox: usize) -> (usize, usize) {
 /// pixel box, σ < 0, α < 1/255), `e[l] = exp(−σ)`. Forward and backward both
 /// call this, so they make bit-identical decisions.
 #[inline(always)]
-pub(crate) fn alpha_row(s: &SplatRec, ox: usize, y: usize, alpha: &mut [f32; LANES], e: &mut [f32; LANES]) {
+pub(crate) fn alpha_row(
+    s: &SplatRec,
+    ox: usize,
+    y: usize,
+    alpha: &mut [f32; LANES],
+    e: &mut [f32; LANES],
+) {
     let dy = y as f32 - s.py;
     let u0 = ox as f32;
     for l in 0..LANES {
@@ -131,7 +137,42 @@ pub(crate) struct TileOut {
 /// Composites one tile. `records` are the tile's packed instances in depth
 /// order (`stride` floats each, `nfeat` features); `(ox, oy)` is its top-left
 /// pixel and `(width, height)` the image size.
+///
+/// On x86-64 CPUs with AVX2 the same code is compiled a second time with
+/// AVX2 enabled (runtime detection; no FMA, so both paths give the same bits).
 pub(crate) fn render_tile(
+    records: &[f32],
+    stride: usize,
+    nfeat: usize,
+    ox: usize,
+    oy: usize,
+    width: usize,
+    height: usize,
+) -> TileOut {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { render_tile_avx2(records, stride, nfeat, ox, oy, width, height) };
+    }
+    render_tile_impl(records, stride, nfeat, ox, oy, width, height)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn render_tile_avx2(
+    records: &[f32],
+    stride: usize,
+    nfeat: usize,
+    ox: usize,
+    oy: usize,
+    width: usize,
+    height: usize,
+) -> TileOut {
+    render_tile_impl(records, stride, nfeat, ox, oy, width, height)
+}
+
+#[inline(always)]
+fn render_tile_impl(
     records: &[f32],
     stride: usize,
     nfeat: usize,
@@ -198,9 +239,12 @@ pub(crate) fn render_tile(
                 }
                 blends += nblend as u64;
                 // Chunk-major accumulator: this chunk's channels are contiguous.
-                let chunk = &mut acc[(base / LANES) * nfeat * LANES..(base / LANES + 1) * nfeat * LANES];
+                let chunk =
+                    &mut acc[(base / LANES) * nfeat * LANES..(base / LANES + 1) * nfeat * LANES];
                 for (ch, &f) in feat.iter().enumerate() {
-                    let a: &mut [f32; LANES] = (&mut chunk[ch * LANES..(ch + 1) * LANES]).try_into().unwrap();
+                    let a: &mut [f32; LANES] = (&mut chunk[ch * LANES..(ch + 1) * LANES])
+                        .try_into()
+                        .unwrap();
                     for l in 0..LANES {
                         a[l] += wrow[l] * f;
                     }
@@ -237,6 +281,44 @@ pub(crate) fn render_tile(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The AVX2 build and the baseline build of the tile kernel give the
+    /// same bits (no FMA contraction in either).
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn avx2_path_matches_baseline_bits() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let nfeat = 5;
+        let stride = R_FEAT + nfeat;
+        let mut recs = Vec::new();
+        for k in 0..40 {
+            let f = k as f32;
+            let mut r = vec![0.0f32; stride];
+            r[R_PX] = 3.0 + (f * 1.37) % 12.0;
+            r[R_PY] = 2.0 + (f * 2.11) % 13.0;
+            r[R_QA] = 0.2 + 0.01 * f;
+            r[R_QB] = 0.03 * ((k % 5) as f32 - 2.0);
+            r[R_QC] = 0.3 - 0.004 * f;
+            r[R_O] = 0.3 + 0.017 * f;
+            r[R_X0] = (r[R_PX] - 6.0).ceil().max(0.0);
+            r[R_X1] = (r[R_PX] + 6.0).floor().min(15.0);
+            r[R_Y0] = (r[R_PY] - 6.0).ceil().max(0.0);
+            r[R_Y1] = (r[R_PY] + 6.0).floor().min(15.0);
+            for j in 0..nfeat {
+                r[R_FEAT + j] = 0.1 * (j as f32 + f);
+            }
+            recs.extend(r);
+        }
+        let a = render_tile_impl(&recs, stride, nfeat, 0, 0, 16, 14);
+        // SAFETY: AVX2 checked above.
+        let b = unsafe { render_tile_avx2(&recs, stride, nfeat, 0, 0, 16, 14) };
+        assert_eq!(a.acc, b.acc);
+        assert_eq!(a.t, b.t);
+        assert_eq!(a.last, b.last);
+        assert!(a.last.iter().any(|&v| v > 10));
+    }
 
     #[test]
     fn fast_exp_matches_std() {

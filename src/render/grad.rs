@@ -137,42 +137,43 @@ pub(crate) fn backward(
         .map_init(
             || vec![0.0f32; gstride],
             |sum, rank| {
-            let pos = bins.order[rank] as usize;
-            let id = saved.ids[pos] as usize;
-            sum.iter_mut().for_each(|v| *v = 0.0);
-            for &slot in &bins.splat_slots[bins.splat_offsets[rank]..bins.splat_offsets[rank + 1]]
-            {
-                let r = &inst_grads[slot as usize * gstride..(slot as usize + 1) * gstride];
-                for (s, v) in sum.iter_mut().zip(r) {
-                    *s += v;
+                let pos = bins.order[rank] as usize;
+                let id = saved.ids[pos] as usize;
+                sum.iter_mut().for_each(|v| *v = 0.0);
+                for &slot in
+                    &bins.splat_slots[bins.splat_offsets[rank]..bins.splat_offsets[rank + 1]]
+                {
+                    let r = &inst_grads[slot as usize * gstride..(slot as usize + 1) * gstride];
+                    for (s, v) in sum.iter_mut().zip(r) {
+                        *s += v;
+                    }
                 }
-            }
-            // Feature gradients only where a parameter receives them.
-            let mut dfeat = Vec::new();
-            if want.params && (l.color.is_some() || l.semantics.is_some()) {
-                dfeat = vec![0.0f32; l.nfeat];
+                // Feature gradients only where a parameter receives them.
+                let mut dfeat = Vec::new();
+                if want.params && (l.color.is_some() || l.semantics.is_some()) {
+                    dfeat = vec![0.0f32; l.nfeat];
+                    for (c, &fi) in feat_idx.iter().enumerate() {
+                        dfeat[fi] = sum[G_FEAT + c];
+                    }
+                }
+                let z = project::camera_point(map, id, &cam).z;
+                let mut dz = 0.0;
                 for (c, &fi) in feat_idx.iter().enumerate() {
-                    dfeat[fi] = sum[G_FEAT + c];
+                    if l.depth == Some(fi) {
+                        dz += sum[G_FEAT + c];
+                    }
+                    if l.depth2 == Some(fi) {
+                        dz += 2.0 * z * sum[G_FEAT + c];
+                    }
                 }
-            }
-            let z = project::camera_point(map, id, &cam).z;
-            let mut dz = 0.0;
-            for (c, &fi) in feat_idx.iter().enumerate() {
-                if l.depth == Some(fi) {
-                    dz += sum[G_FEAT + c];
-                }
-                if l.depth2 == Some(fi) {
-                    dz += 2.0 * z * sum[G_FEAT + c];
-                }
-            }
-            let sg = SplatGrad {
-                px: sum[G_PX],
-                py: sum[G_PY],
-                conic: [sum[G_QA], sum[G_QB], sum[G_QC]],
-                opacity: sum[G_O],
-                z: dz,
-            };
-            (project::project_backward(map, id, &cam, &sg), dfeat)
+                let sg = SplatGrad {
+                    px: sum[G_PX],
+                    py: sum[G_PY],
+                    conic: [sum[G_QA], sum[G_QB], sum[G_QC]],
+                    opacity: sum[G_O],
+                    z: dz,
+                };
+                (project::project_backward(map, id, &cam, &sg), dfeat)
             },
         )
         .collect();
@@ -197,8 +198,8 @@ pub(crate) fn backward(
     }
     if let Some(p) = result.pose.as_mut() {
         for (g, _) in &per_splat {
-            for k in 0..6 {
-                p[k] += g.pose[k];
+            for (acc, v) in p.iter_mut().zip(&g.pose) {
+                *acc += v;
             }
         }
     }

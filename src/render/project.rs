@@ -122,7 +122,7 @@ fn aniso_parts(map: &GaussianMap, i: usize) -> (Mat3, Vec3, [f32; 4]) {
 /// a non-positive determinant or non-finite values.
 pub(crate) fn geometry(map: &GaussianMap, i: usize, cam: &Cam) -> Option<Geom> {
     let xc = camera_point(map, i, cam);
-    if !(xc.z >= NEAR) || !xc.is_finite() {
+    if !xc.is_finite() || xc.z < NEAR {
         return None;
     }
     let cov_c = match map.scale_kind {
@@ -151,7 +151,7 @@ pub(crate) fn geometry(map: &GaussianMap, i: usize, cam: &Cam) -> Option<Geom> {
     let b = j0.dot(cj1);
     let c = j1.dot(cj1) + DILATION;
     let det = a * c - b * b;
-    if !(det > 0.0) || !det.is_finite() {
+    if !det.is_finite() || det <= 0.0 {
         return None;
     }
     Some(Geom {

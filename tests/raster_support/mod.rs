@@ -19,7 +19,14 @@ pub struct RefMap {
 }
 
 /// Parameter groups in `RefMap::groups` order.
-pub const GROUPS: [&str; 6] = ["means", "log_scales", "quats", "opacity_logits", "colors", "semantics"];
+pub const GROUPS: [&str; 6] = [
+    "means",
+    "log_scales",
+    "quats",
+    "opacity_logits",
+    "colors",
+    "semantics",
+];
 
 impl RefMap {
     pub fn from_map(m: &GaussianMap) -> Self {
@@ -79,8 +86,13 @@ fn ref_project(m: &RefMap, i: usize, k: &Intrinsics, pose: &Pose) -> Option<RefS
     }
     let w = pose.rotation_matrix();
     let cov = if m.aniso {
-        let q = DQuat::from_xyzw(g[2][4 * i + 1], g[2][4 * i + 2], g[2][4 * i + 3], g[2][4 * i])
-            .normalize();
+        let q = DQuat::from_xyzw(
+            g[2][4 * i + 1],
+            g[2][4 * i + 2],
+            g[2][4 * i + 3],
+            g[2][4 * i],
+        )
+        .normalize();
         let r = DMat3::from_quat(q);
         let s = DMat3::from_diagonal(DVec3::new(
             g[1][3 * i].exp(),
@@ -232,7 +244,7 @@ pub fn fd_params(
     let all: Vec<usize> = (0..n).collect();
     let which = which.unwrap_or(&all);
     std::array::from_fn(|gi| {
-        let per = if n == 0 { 0 } else { m.groups[gi].len() / n };
+        let per = m.groups[gi].len().checked_div(n).unwrap_or(0);
         let mut out = vec![None; m.groups[gi].len()];
         for &i in which {
             for j in 0..per {
@@ -299,7 +311,12 @@ impl Upstream {
 
 /// Random upstream gradients: the f64 planar vector for the reference and
 /// the matching `ImageGrads` for the fast backward.
-pub fn random_upstream(m: &RefMap, k: &Intrinsics, up: Upstream, seed: u64) -> (Vec<f64>, ImageGrads) {
+pub fn random_upstream(
+    m: &RefMap,
+    k: &Intrinsics,
+    up: Upstream,
+    seed: u64,
+) -> (Vec<f64>, ImageGrads) {
     let (w, h) = (k.width, k.height);
     let n = w * h;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -414,7 +431,13 @@ pub fn fast_planar(out: &vcs_slam::render::RenderOutput, c: usize, n: usize) -> 
 /// `tol` (relative to the channel's largest value); a few pixels may differ
 /// more, because an f32 and an f64 evaluation can fall on opposite sides of
 /// a cutoff (α = 1/255, T = 1e-4, box edge) — at most `max_bad` of them.
-pub fn compare_images(fast: &[f64], reference: &[f64], n: usize, tol: f64, max_bad: usize) -> Result<(), String> {
+pub fn compare_images(
+    fast: &[f64],
+    reference: &[f64],
+    n: usize,
+    tol: f64,
+    max_bad: usize,
+) -> Result<(), String> {
     let nch = fast.len() / n;
     let mut bad_pixels = std::collections::BTreeSet::new();
     for c in 0..nch {
@@ -439,7 +462,13 @@ pub fn compare_images(fast: &[f64], reference: &[f64], n: usize, tol: f64, max_b
 
 /// Checks analytic against finite-difference values: each entry must satisfy
 /// `|a − fd| ≤ rtol·|fd| + atol·max|fd|` over the group.
-pub fn check_close(name: &str, analytic: &[f64], fd: &[Option<f64>], rtol: f64, atol: f64) -> Result<(), String> {
+pub fn check_close(
+    name: &str,
+    analytic: &[f64],
+    fd: &[Option<f64>],
+    rtol: f64,
+    atol: f64,
+) -> Result<(), String> {
     let scale = fd.iter().flatten().fold(1e-6f64, |a, b| a.max(b.abs()));
     for (i, (a, f)) in analytic.iter().zip(fd).enumerate() {
         let Some(f) = f else { continue };
