@@ -15,7 +15,9 @@ fn sample(kind: ScaleKind, c: usize) -> GaussianMap {
     let mut m = GaussianMap::new(kind, c);
     for i in 0..7 {
         let f = i as f32;
-        let ls: Vec<f32> = (0..kind.dim()).map(|j| -3.0 + 0.1 * f + 0.2 * j as f32).collect();
+        let ls: Vec<f32> = (0..kind.dim())
+            .map(|j| -3.0 + 0.1 * f + 0.2 * j as f32)
+            .collect();
         let sem: Vec<f32> = (0..c).map(|j| f - j as f32).collect();
         m.push(
             [f, -0.5 * f, 1.0 + f],
@@ -67,7 +69,10 @@ fn header_is_standard_3dgs() {
     let p = d.join("m.ply");
     write_ply(&p, &sample(ScaleKind::Isotropic, 2)).unwrap();
     let bytes = std::fs::read(&p).unwrap();
-    let end = bytes.windows(11).position(|w| w == b"end_header\n").unwrap();
+    let end = bytes
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .unwrap();
     let head = std::str::from_utf8(&bytes[..end]).unwrap();
     let props: Vec<&str> = head
         .lines()
@@ -106,7 +111,9 @@ fn write_raw(path: &PathBuf, header: &str, floats: &[f32]) {
 const STD: &str = "property float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\nproperty float f_dc_0\nproperty float f_dc_1\nproperty float f_dc_2\nproperty float opacity\nproperty float scale_0\nproperty float scale_1\nproperty float scale_2\nproperty float rot_0\nproperty float rot_1\nproperty float rot_2\nproperty float rot_3\n";
 
 fn row() -> Vec<f32> {
-    vec![0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.1, 0.2, 0.3, 0.5, -3.0, -3.1, -3.2, 1.0, 0.0, 0.0, 0.0]
+    vec![
+        0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.1, 0.2, 0.3, 0.5, -3.0, -3.1, -3.2, 1.0, 0.0, 0.0, 0.0,
+    ]
 }
 
 #[test]
@@ -131,30 +138,121 @@ fn reads_a_foreign_3dgs_file_and_ignores_sh_rest() {
 #[test]
 fn rejects_bad_files_with_clear_errors() {
     let d = dir("bad");
-    let ok_head = format!("ply\nformat binary_little_endian 1.0\nelement vertex 1\n{STD}end_header\n");
+    let ok_head =
+        format!("ply\nformat binary_little_endian 1.0\nelement vertex 1\n{STD}end_header\n");
     let cases: Vec<(&str, String, Vec<f32>, &str)> = vec![
-        ("ascii", ok_head.replace("binary_little_endian", "ascii"), row(), "format"),
-        ("noply", ok_head.replacen("ply\n", "plx\n", 1), row(), "first line"),
-        ("double", ok_head.replace("property float x\n", "property double x\n"), row(), "type `double`"),
-        ("missing", ok_head.replace("property float rot_3\n", ""), row()[..16].to_vec(), "missing property `rot_3`"),
-        ("unknown", ok_head.replace("end_header", "property float foo\nend_header"), [row(), vec![1.0]].concat(), "unknown property `foo`"),
-        ("truncated", ok_head.clone(), row()[..10].to_vec(), "truncated"),
-        ("trailing", ok_head.clone(), [row(), vec![1.0]].concat(), "trailing"),
-        ("nan", ok_head.clone(), { let mut r = row(); r[1] = f32::NAN; r }, "non-finite"),
-        ("inf", ok_head.clone(), { let mut r = row(); r[9] = f32::INFINITY; r }, "non-finite"),
-        ("zeroquat", ok_head.clone(), { let mut r = row(); r[13] = 0.0; r }, "zero quaternion"),
-        ("count", ok_head.replace("vertex 1", "vertex x"), row(), "vertex count"),
-        ("face", ok_head.replace("end_header", "element face 0\nend_header"), row(), "element `face`"),
-        ("semgap", ok_head.replace("end_header", "property float sem_1\nend_header"), [row(), vec![1.0]].concat(), "sem_0 missing"),
-        ("isodiff", ok_head.replace("element", "comment vcs-slam scale isotropic\nelement"), row(), "isotropic"),
-        ("noheader", "ply\nformat binary_little_endian 1.0\n".into(), vec![], "end_header"),
+        (
+            "ascii",
+            ok_head.replace("binary_little_endian", "ascii"),
+            row(),
+            "format",
+        ),
+        (
+            "noply",
+            ok_head.replacen("ply\n", "plx\n", 1),
+            row(),
+            "first line",
+        ),
+        (
+            "double",
+            ok_head.replace("property float x\n", "property double x\n"),
+            row(),
+            "type `double`",
+        ),
+        (
+            "missing",
+            ok_head.replace("property float rot_3\n", ""),
+            row()[..16].to_vec(),
+            "missing property `rot_3`",
+        ),
+        (
+            "unknown",
+            ok_head.replace("end_header", "property float foo\nend_header"),
+            [row(), vec![1.0]].concat(),
+            "unknown property `foo`",
+        ),
+        (
+            "truncated",
+            ok_head.clone(),
+            row()[..10].to_vec(),
+            "truncated",
+        ),
+        (
+            "trailing",
+            ok_head.clone(),
+            [row(), vec![1.0]].concat(),
+            "trailing",
+        ),
+        (
+            "nan",
+            ok_head.clone(),
+            {
+                let mut r = row();
+                r[1] = f32::NAN;
+                r
+            },
+            "non-finite",
+        ),
+        (
+            "inf",
+            ok_head.clone(),
+            {
+                let mut r = row();
+                r[9] = f32::INFINITY;
+                r
+            },
+            "non-finite",
+        ),
+        (
+            "zeroquat",
+            ok_head.clone(),
+            {
+                let mut r = row();
+                r[13] = 0.0;
+                r
+            },
+            "zero quaternion",
+        ),
+        (
+            "count",
+            ok_head.replace("vertex 1", "vertex x"),
+            row(),
+            "vertex count",
+        ),
+        (
+            "face",
+            ok_head.replace("end_header", "element face 0\nend_header"),
+            row(),
+            "element `face`",
+        ),
+        (
+            "semgap",
+            ok_head.replace("end_header", "property float sem_1\nend_header"),
+            [row(), vec![1.0]].concat(),
+            "sem_0 missing",
+        ),
+        (
+            "isodiff",
+            ok_head.replace("element", "comment vcs-slam scale isotropic\nelement"),
+            row(),
+            "isotropic",
+        ),
+        (
+            "noheader",
+            "ply\nformat binary_little_endian 1.0\n".into(),
+            vec![],
+            "end_header",
+        ),
     ];
     for (name, head, data, want) in cases {
         let p = d.join(format!("{name}.ply"));
         write_raw(&p, &head, &data);
         let e = read_ply(&p).expect_err(name).to_string();
         assert!(e.contains(want), "{name}: `{e}` should mention `{want}`");
-        assert!(e.contains(&format!("{name}.ply")), "{name}: `{e}` should name the file");
+        assert!(
+            e.contains(&format!("{name}.ply")),
+            "{name}: `{e}` should name the file"
+        );
     }
     assert!(read_ply(&d.join("does_not_exist.ply")).is_err());
 }

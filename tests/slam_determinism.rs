@@ -44,8 +44,16 @@ fn identical_bits_for_1_and_4_threads() {
     for (a, b) in t1.iter().zip(&t4) {
         // Pose is f64; compare bit patterns, not values within a tolerance.
         let bits = |p: &Pose| {
-            [p.rotation.x, p.rotation.y, p.rotation.z, p.rotation.w, p.translation.x, p.translation.y, p.translation.z]
-                .map(f64::to_bits)
+            [
+                p.rotation.x,
+                p.rotation.y,
+                p.rotation.z,
+                p.rotation.w,
+                p.translation.x,
+                p.translation.y,
+                p.translation.z,
+            ]
+            .map(f64::to_bits)
         };
         assert_eq!(bits(a), bits(b));
     }
@@ -64,5 +72,8 @@ fn identical_bits_for_1_and_4_threads() {
     }
     assert_eq!(m1.added_at, m4.added_at);
     // The run did real work: the map changed from its seed and grew.
-    assert!(m1.added_at.iter().any(|&t| t > 0), "densification never added");
+    assert!(
+        m1.added_at.iter().any(|&t| t > 0),
+        "densification never added"
+    );
 }

@@ -57,12 +57,27 @@ fn tiny_sequence_end_to_end() {
     .unwrap();
     assert_eq!(seen, 15);
     let run = dir.join("runs/tiny");
-    for f in ["config.toml", "traj_est.txt", "traj_gt.txt", "map.ply", "metrics.json", "log.txt"] {
+    for f in [
+        "config.toml",
+        "traj_est.txt",
+        "traj_gt.txt",
+        "map.ply",
+        "metrics.json",
+        "log.txt",
+    ] {
         assert!(run.join(f).is_file(), "{f} missing");
     }
     for t in [0, 4, 9, 14] {
-        for f in ["color_{t}.png", "depth_{t}.exr", "sem_{t}.png", "sem_palette_{t}.png", "uncert_{t}.exr"] {
-            let p = run.join("renders").join(f.replace("{t}", &format!("{t:06}")));
+        for f in [
+            "color_{t}.png",
+            "depth_{t}.exr",
+            "sem_{t}.png",
+            "sem_palette_{t}.png",
+            "uncert_{t}.exr",
+        ] {
+            let p = run
+                .join("renders")
+                .join(f.replace("{t}", &format!("{t:06}")));
             assert!(p.is_file(), "{} missing", p.display());
         }
     }

@@ -5,9 +5,9 @@
 use super::run::{ConfigArgs, execute, progress_bar};
 use std::fmt::Write;
 use std::path::PathBuf;
+use vcs_slam::slam::Preset;
 use vcs_slam::slam::ablation::{RunNumbers, ablation_table, mechanism_table, speed_table};
 use vcs_slam::slam::config::BENCHMARK_SCENES;
-use vcs_slam::slam::Preset;
 
 /// Arguments of `vcs-slam ablate`.
 #[derive(clap::Args)]
@@ -50,7 +50,8 @@ pub fn main(args: Args) -> anyhow::Result<()> {
             let name = if p.is_dir() {
                 cfg.dataset.path = p.clone();
                 cfg.generate = None;
-                p.file_name().map_or(scene.clone(), |s| s.to_string_lossy().into_owned())
+                p.file_name()
+                    .map_or(scene.clone(), |s| s.to_string_lossy().into_owned())
             } else {
                 cfg.dataset.path = PathBuf::from("data").join(scene);
                 cfg.generate = Some(PathBuf::from(format!("configs/synth/{scene}.toml")));
@@ -89,7 +90,8 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         args.scenes.join(", "),
         rayon::current_num_threads(),
         args.scenes.join(","),
-        args.frames.map_or(String::new(), |n| format!(" --frames {n}"))
+        args.frames
+            .map_or(String::new(), |n| format!(" --frames {n}"))
     );
     let _ = writeln!(md, "## Ablation\n\n{}", ablation_table(&mean));
     let mech = mechanism_table(&mean);
@@ -99,7 +101,12 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     let _ = writeln!(md, "## Speed (this machine)\n\n{}", speed_table(&mean));
     if per_scene.len() > 1 {
         for (scene, rows) in &per_scene {
-            let _ = writeln!(md, "## Scene `{scene}`\n\n{}\n{}", ablation_table(rows), mechanism_table(rows));
+            let _ = writeln!(
+                md,
+                "## Scene `{scene}`\n\n{}\n{}",
+                ablation_table(rows),
+                mechanism_table(rows)
+            );
         }
     }
     std::fs::create_dir_all(&args.runs)?;

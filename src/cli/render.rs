@@ -34,7 +34,11 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.out.display()))?;
     let color = out.color.as_ref().expect("requested");
     vcs_slam::io::write_color_png(&args.out.join("color.png"), color)?;
-    vcs_slam::io::write_exr(&args.out.join("depth.exr"), out.depth.as_ref().expect("requested"), 0)?;
+    vcs_slam::io::write_exr(
+        &args.out.join("depth.exr"),
+        out.depth.as_ref().expect("requested"),
+        0,
+    )?;
     let s = out.silhouette.as_ref().expect("requested");
     let grey = Image::from_vec(s.width, s.height, 3, s.data.repeat(3))?;
     vcs_slam::io::write_color_png(&args.out.join("silhouette.png"), &grey)?;

@@ -20,7 +20,11 @@ pub struct ConfigArgs {
 
 impl ConfigArgs {
     pub fn resolve(&self, preset: Option<Preset>) -> anyhow::Result<SlamConfig> {
-        Ok(SlamConfig::resolve(self.config.as_deref(), preset, &self.set)?)
+        Ok(SlamConfig::resolve(
+            self.config.as_deref(),
+            preset,
+            &self.set,
+        )?)
     }
 }
 

@@ -98,7 +98,13 @@ pub fn ablation_table(rows: &[(Preset, RunNumbers)]) -> String {
     let mut s = String::from(
         "| Settings | Depth L1 [cm] ↓ | ATE RMSE [cm] ↓ | PSNR [dB] ↑ | mIoU [%] ↑ |\n|---|---:|---:|---:|---:|\n",
     );
-    for p in [Preset::NoVcsu, Preset::NoScea, Preset::NoCauw, Preset::Baseline, Preset::Full] {
+    for p in [
+        Preset::NoVcsu,
+        Preset::NoScea,
+        Preset::NoCauw,
+        Preset::Baseline,
+        Preset::Full,
+    ] {
         if let Some((_, r)) = rows.iter().find(|(q, _)| *q == p) {
             let _ = writeln!(
                 s,
@@ -124,21 +130,32 @@ pub fn mechanism_table(rows: &[(Preset, RunNumbers)]) -> String {
         "| Module | Targeted metric | Baseline | Full (ours) | Improvement |\n|---|---|---:|---:|---:|\n",
     );
     let rows3 = [
-        ("VCSU", "Depth-inconsistent mIoU (%) ↑", b.miou_inconsistent, o.miou_inconsistent, 2),
+        (
+            "VCSU",
+            "Depth-inconsistent mIoU (%) ↑",
+            b.miou_inconsistent,
+            o.miou_inconsistent,
+            2,
+        ),
         ("SCEA", "Boundary F1 ↑", b.boundary_f1, o.boundary_f1, 3),
         ("CAUW", "Error-detection AUROC ↑", b.auroc, o.auroc, 3),
     ];
     for (m, name, bv, ov, d) in rows3 {
-        let _ = writeln!(s, "| {m} | {name} | {} | {} | {} |", f(bv, d), f(ov, d), signed(ov - bv, d));
+        let _ = writeln!(
+            s,
+            "| {m} | {name} | {} | {} | {} |",
+            f(bv, d),
+            f(ov, d),
+            signed(ov - bv, d)
+        );
     }
     s
 }
 
 /// Tracking / mapping / SLAM FPS per method.
 pub fn speed_table(rows: &[(Preset, RunNumbers)]) -> String {
-    let mut s = String::from(
-        "| Method | Tracking FPS | Mapping FPS | SLAM FPS |\n|---|---:|---:|---:|\n",
-    );
+    let mut s =
+        String::from("| Method | Tracking FPS | Mapping FPS | SLAM FPS |\n|---|---:|---:|---:|\n");
     for (p, r) in rows {
         let _ = writeln!(
             s,
@@ -172,14 +189,24 @@ mod tests {
         };
         let rows = vec![(Preset::Full, r(1.0)), (Preset::Baseline, r(0.0))];
         let a = ablation_table(&rows);
-        assert!(a.contains("| With all modules (full) | 1.000 | 1.000 | 31.00 | 91.00 |"), "{a}");
+        assert!(
+            a.contains("| With all modules (full) | 1.000 | 1.000 | 31.00 | 91.00 |"),
+            "{a}"
+        );
         assert!(!a.contains("without VCSU"));
         let m = mechanism_table(&rows);
-        assert!(m.contains("| VCSU | Depth-inconsistent mIoU (%) ↑ | 80.00 | 81.00 | +1.00 |"), "{m}");
+        assert!(
+            m.contains("| VCSU | Depth-inconsistent mIoU (%) ↑ | 80.00 | 81.00 | +1.00 |"),
+            "{m}"
+        );
         assert!(mechanism_table(&rows[..1]).is_empty());
         let mean = RunNumbers::mean(&[r(0.0), r(2.0)]);
         assert_eq!(mean.psnr_db, 31.0);
-        assert!(RunNumbers::from_metrics(&Metrics::default()).ate_cm.is_nan());
+        assert!(
+            RunNumbers::from_metrics(&Metrics::default())
+                .ate_cm
+                .is_nan()
+        );
         assert!(speed_table(&rows).contains("| baseline | 1.000 | 2.000 | 0.500 |"));
     }
 }

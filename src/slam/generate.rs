@@ -13,9 +13,12 @@ pub fn generate(scene_cfg: &Path, out: &Path) -> Result<String> {
     let cfg = SynthConfig::from_file(scene_cfg)?;
     let g = Generator::new(&cfg)?;
     let start = std::time::Instant::now();
-    let name = out
-        .file_name()
-        .ok_or_else(|| Error::config("dataset.path", format!("{} has no folder name", out.display())))?;
+    let name = out.file_name().ok_or_else(|| {
+        Error::config(
+            "dataset.path",
+            format!("{} has no folder name", out.display()),
+        )
+    })?;
     let tmp = out.with_file_name(format!(".{}.partial", name.to_string_lossy()));
     if tmp.exists() {
         std::fs::remove_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;

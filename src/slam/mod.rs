@@ -17,7 +17,7 @@ pub mod tracker;
 
 pub use config::{Preset, SlamConfig};
 pub use system::{FrameResult, System, Timing};
-pub mod export;
-pub mod run;
 pub mod ablation;
+pub mod export;
 pub mod generate;
+pub mod run;
