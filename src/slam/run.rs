@@ -162,7 +162,6 @@ pub fn run(
         total_start.elapsed().as_secs_f64()
     ))?;
     logln(&metrics.table())?;
-    drop(logln);
     Ok(RunOutput {
         dir,
         metrics,

@@ -67,9 +67,8 @@ pub fn frame(index: usize, intr: &Intrinsics, wc: &Pose) -> Frame {
             let dw = r * dc;
             if let Some((t, p, id)) = hit(o, dw) {
                 depth.set(0, x, y, t as f32); // dc.z = 1, so t is the z-depth
-                let c = texture(p, id);
-                for k in 0..3 {
-                    color.set(k, x, y, c[k]);
+                for (k, v) in texture(p, id).into_iter().enumerate() {
+                    color.set(k, x, y, v);
                 }
                 labels.data[y * w + x] = id;
             }
