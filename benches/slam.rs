@@ -24,13 +24,16 @@ supersample = 1
 
 fn bench(c: &mut Criterion) {
     let g = Generator::new(&SynthConfig::from_toml(SCENE).unwrap()).unwrap();
-    let frames: Vec<_> = (0..g.len()).map(|i| Dataset::frame(&g, i).unwrap()).collect();
+    let frames: Vec<_> = (0..g.len())
+        .map(|i| Dataset::frame(&g, i).unwrap())
+        .collect();
     let cfg = SlamConfig::default();
     let mut group = c.benchmark_group("slam");
     group.sample_size(10);
     group.bench_function("full loop, 9 frames 80x60 (frames/s = 9 / time)", |b| {
         b.iter(|| {
-            let mut sys = System::new(cfg.clone(), g.intrinsics(), g.num_classes().unwrap()).unwrap();
+            let mut sys =
+                System::new(cfg.clone(), g.intrinsics(), g.num_classes().unwrap()).unwrap();
             for f in &frames {
                 sys.process(f).unwrap();
             }

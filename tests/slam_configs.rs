@@ -9,8 +9,10 @@ fn shipped_configs_parse() {
         let p = format!("configs/{f}.toml");
         SlamConfig::resolve(Some(Path::new(&p)), None, &[]).unwrap_or_else(|e| panic!("{p}: {e}"));
     }
-    let mut d = SlamConfig::default();
-    d.name = "room0-full".into();
+    let d = SlamConfig {
+        name: "room0-full".into(),
+        ..Default::default()
+    };
     assert_eq!(
         SlamConfig::from_file(Path::new("configs/room0.toml")).unwrap(),
         d

@@ -59,7 +59,7 @@ fn identical_bits_for_1_and_4_threads() {
     }
     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(m1.len(), m4.len());
-    assert!(m1.len() > 0);
+    assert!(!m1.is_empty());
     for (a, b) in [
         (&m1.means, &m4.means),
         (&m1.log_scales, &m4.log_scales),
