@@ -86,12 +86,21 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     let _ = writeln!(
         md,
         "# Ablation on the corrupted-label benchmark\n\nScenes: {} · frames per scene: {frames} · \
-         rayon threads: {} · mean over scenes.\n\nReproduce: `vcs-slam ablate --scenes {}{}`\n",
+         rayon threads: {} · mean over scenes.\n\nReproduce: `vcs-slam ablate --scenes {}{}{}{}`\n",
         args.scenes.join(", "),
         rayon::current_num_threads(),
         args.scenes.join(","),
         args.frames
-            .map_or(String::new(), |n| format!(" --frames {n}"))
+            .map_or(String::new(), |n| format!(" --frames {n}")),
+        args.cfg
+            .config
+            .as_ref()
+            .map_or(String::new(), |c| format!(" --config {}", c.display())),
+        args.cfg
+            .set
+            .iter()
+            .map(|s| format!(" --set '{s}'"))
+            .collect::<String>()
     );
     let _ = writeln!(md, "## Ablation\n\n{}", ablation_table(&mean));
     let mech = mechanism_table(&mean);
