@@ -25,7 +25,6 @@ layout = "living_room"
 size = [5.0, 4.0, 2.7]
 [path]
 speed = 0.01
-turn = 0.4
 [render]
 supersample = 1
 "#;
