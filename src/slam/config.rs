@@ -214,7 +214,12 @@ pub const DEFAULT_SCENE: &str = "room0";
 
 /// The corrupted-label benchmark scenes `vcs-slam ablate` runs by default
 /// (`configs/synth/<scene>.toml`, generated into `data/<scene>/`).
-pub const BENCHMARK_SCENES: [&str; 1] = ["room0"];
+pub const BENCHMARK_SCENES: [&str; 4] = [
+    "room0_corrupt",
+    "office_corrupt",
+    "bedroom_corrupt",
+    "kitchen_corrupt",
+];
 
 impl Default for SlamConfig {
     fn default() -> Self {
