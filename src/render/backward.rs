@@ -8,7 +8,9 @@
 //! in a fixed order, so nothing depends on thread scheduling.
 
 use super::bin::{TILE, TILE_PIXELS};
-use super::forward::{ALPHA_MAX, LANES, R_FEAT, R_Y0, R_Y1, Span, SplatRec, alpha_row};
+use super::forward::{
+    ALPHA_MAX, FEAT_BLOCK, LANES, R_STRIDE, R_Y0, R_Y1, Span, SplatRec, alpha_row, rec_row,
+};
 
 /// Gradient record of one splat instance: ∂L/∂(px, py, Qa, Qb, Qc, o), then
 /// ∂L/∂feature for each active channel.
@@ -23,11 +25,14 @@ pub(crate) const G_FEAT: usize = 6;
 /// Inputs of one tile's backward.
 pub(crate) struct TileIn<'a> {
     pub records: &'a [f32],
-    pub stride: usize,
-    /// Feature index (within a record's features) of each active channel.
+    /// Per-splat feature rows, `nfp` floats each.
+    pub feats: &'a [f32],
+    pub nfp: usize,
+    /// Feature index (within a feature row) of each active channel.
     pub active: &'a [usize],
-    /// Tile-local upstream gradients of the active channels, chunk-major:
-    /// pixel `p = chunk·LANES + l`, channel `c` at `g[(chunk·nact + c)·LANES + l]`.
+    /// Tile-local upstream gradients of the active channels, pixel-major:
+    /// channel `c` of pixel `p` at `g[p·nap + c]`, `nap` = `active.len()`
+    /// padded to whole [`FEAT_BLOCK`]s (zeros).
     pub g: &'a [f32],
     pub t_final: &'a [f32],
     pub last: &'a [u32],
@@ -53,13 +58,21 @@ unsafe fn backward_tile_avx2(inp: &TileIn, out: &mut [f32]) {
     backward_tile_impl(inp, out)
 }
 
+/// Fixed-order sum of one 8-lane vector (same tree on every build).
+#[inline(always)]
+fn hsum(v: &[f32; FEAT_BLOCK]) -> f32 {
+    ((v[0] + v[4]) + (v[2] + v[6])) + ((v[1] + v[5]) + (v[3] + v[7]))
+}
+
 #[inline(always)]
 fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
     let nact = inp.active.len();
+    let nap = super::forward::padded(nact);
     let gstride = G_FEAT + nact;
     let TileIn {
         records,
-        stride,
+        feats,
+        nfp,
         active,
         g,
         ox,
@@ -74,18 +87,24 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
     }
     let mut gs = [0.0f32; TILE_PIXELS];
     let kmax = inp.last.iter().copied().max().unwrap_or(0) as usize;
-    let mut dfeat = vec![0.0f32; nact * LANES];
+    // Per splat: its active features (padded) and ∂L/∂feature accumulators.
+    let mut fa = vec![0.0f32; nap];
+    let mut dfeat = vec![0.0f32; nap];
     let mut wrow = [0.0f32; LANES];
     let mut alpha = [0.0f32; LANES];
     let mut e = [0.0f32; LANES];
     for k in (0..kmax).rev() {
-        let rec = &records[k * stride..(k + 1) * stride];
+        let rec = &records[k * R_STRIDE..(k + 1) * R_STRIDE];
         let sp = SplatRec::read(rec);
         let (px, py, qa, qb, qc, o) = (sp.px, sp.py, sp.qa, sp.qb, sp.qc, sp.o);
         let y0 = (rec[R_Y0] as usize).max(oy);
         let y1 = (rec[R_Y1] as usize).min(oy + TILE - 1);
         let span = Span::new(&sp, ox);
-        let feat = &rec[R_FEAT..];
+        let row = rec_row(rec);
+        let feat = &feats[row * nfp..(row + 1) * nfp];
+        for (d, &fi) in fa.iter_mut().zip(active) {
+            *d = feat[fi];
+        }
         let kk = (k + 1) as f32;
         let mut d = [[0.0f32; LANES]; 6];
         dfeat.iter_mut().for_each(|v| *v = 0.0);
@@ -101,13 +120,13 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
                 alpha_row(&sp, cx0, y, &mut alpha, &mut e);
                 let lr: &[f32; LANES] = (&lastf[base..base + LANES]).try_into().unwrap();
                 // Active: blended in the forward (valid and not after the last).
-                let mut nact_row = 0u32;
+                let mut mask = 0u32;
                 for l in 0..LANES {
                     let on = (alpha[l] > 0.0) & (kk <= lr[l]);
                     alpha[l] = if on { alpha[l] } else { 0.0 };
-                    nact_row += on as u32;
+                    mask |= (on as u32) << l;
                 }
-                if nact_row == 0 {
+                if mask == 0 {
                     continue;
                 }
                 touched = true;
@@ -119,20 +138,31 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
                     tk[l] = tr[l] / (1.0 - a);
                     wrow[l] = if a > 0.0 { a * tk[l] } else { 0.0 };
                 }
-                // One pass over the channels: G·f for ∂L/∂α and w·G for ∂L/∂f.
-                // `g` is chunk-major: the chunk's channels are contiguous.
+                // Per active pixel, one pass over its contiguous channels:
+                // G·f for ∂L/∂α and w·G for ∂L/∂f (inactive lanes keep gf = 0).
                 let mut gf = [0.0f32; LANES];
-                let gchunk = &g[(base / LANES) * nact * LANES..(base / LANES + 1) * nact * LANES];
-                for (c, &fi) in active.iter().enumerate() {
-                    let f = feat[fi];
-                    let gr: &[f32; LANES] =
-                        (&gchunk[c * LANES..(c + 1) * LANES]).try_into().unwrap();
-                    let df: &mut [f32; LANES] =
-                        (&mut dfeat[c * LANES..(c + 1) * LANES]).try_into().unwrap();
-                    for l in 0..LANES {
-                        gf[l] += gr[l] * f;
-                        df[l] += wrow[l] * gr[l];
+                while mask != 0 {
+                    let l = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    let p = base + l;
+                    let w = wrow[l];
+                    let mut s8 = [0.0f32; FEAT_BLOCK];
+                    for ((gb, fb), db) in g[p * nap..(p + 1) * nap]
+                        .chunks_exact(FEAT_BLOCK)
+                        .zip(fa.chunks_exact(FEAT_BLOCK))
+                        .zip(dfeat.chunks_exact_mut(FEAT_BLOCK))
+                    {
+                        let gb: &[f32; FEAT_BLOCK] = gb.try_into().unwrap();
+                        let fb: &[f32; FEAT_BLOCK] = fb.try_into().unwrap();
+                        // Through a local copy, so it stays one vector op.
+                        let mut dv: [f32; FEAT_BLOCK] = (&*db).try_into().unwrap();
+                        for j in 0..FEAT_BLOCK {
+                            s8[j] += gb[j] * fb[j];
+                            dv[j] += w * gb[j];
+                        }
+                        db.copy_from_slice(&dv);
                     }
+                    gf[l] = hsum(&s8);
                 }
                 let u0 = cx0 as f32;
                 for l in 0..LANES {
@@ -165,9 +195,7 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
         for (q, dq) in d.iter().enumerate() {
             o_rec[q] = dq.iter().sum();
         }
-        for c in 0..nact {
-            o_rec[G_FEAT + c] = dfeat[c * LANES..(c + 1) * LANES].iter().sum();
-        }
+        o_rec[G_FEAT..].copy_from_slice(&dfeat[..nact]);
     }
     // Instances after the last contributor of every pixel get zeros.
     for v in out[kmax * gstride..].iter_mut() {

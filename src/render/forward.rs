@@ -19,8 +19,40 @@ pub(crate) const R_X0: usize = 6;
 pub(crate) const R_X1: usize = 7;
 pub(crate) const R_Y0: usize = 8;
 pub(crate) const R_Y1: usize = 9;
-/// First feature value; features follow in output-channel order.
-pub(crate) const R_FEAT: usize = 10;
+/// Row of the splat in the per-splat feature array (`u32` bits), so records
+/// stay small whatever the channel count.
+pub(crate) const R_ROW: usize = 10;
+/// Floats per record.
+pub(crate) const R_STRIDE: usize = 11;
+/// Feature rows are padded to a multiple of this many channels (zeros), so
+/// per-pixel channel loops run on whole 8-wide vectors.
+pub(crate) const FEAT_BLOCK: usize = 8;
+
+/// `n` rounded up to a whole number of [`FEAT_BLOCK`]s (at least one).
+pub(crate) fn padded(n: usize) -> usize {
+    n.div_ceil(FEAT_BLOCK).max(1) * FEAT_BLOCK
+}
+
+/// `acc[j] += w · f[j]` over whole 8-channel blocks.
+#[inline(always)]
+pub(crate) fn axpy_blocks(acc: &mut [f32], w: f32, f: &[f32]) {
+    for (a, b) in acc
+        .chunks_exact_mut(FEAT_BLOCK)
+        .zip(f.chunks_exact(FEAT_BLOCK))
+    {
+        let a: &mut [f32; FEAT_BLOCK] = a.try_into().unwrap();
+        let b: &[f32; FEAT_BLOCK] = b.try_into().unwrap();
+        for j in 0..FEAT_BLOCK {
+            a[j] += w * b[j];
+        }
+    }
+}
+
+/// Feature row stored in a record.
+#[inline(always)]
+pub(crate) fn rec_row(rec: &[f32]) -> usize {
+    rec[R_ROW].to_bits() as usize
+}
 
 pub(crate) const ALPHA_MAX: f32 = 0.99;
 pub(crate) const ALPHA_MIN: f32 = 1.0 / 255.0;
@@ -170,7 +202,8 @@ pub(crate) fn alpha_row(
     }
 }
 
-/// Output of one tile: `acc[ch * 256 + p]`, final transmittance, and the
+/// Output of one tile: `acc[p * nfp + ch]` (pixel-major, padded channels),
+/// final transmittance, and the
 /// number of splats of the tile list up to and including the last blended one
 /// (0 = none) per pixel.
 pub(crate) struct TileOut {
@@ -181,15 +214,16 @@ pub(crate) struct TileOut {
 }
 
 /// Composites one tile. `records` are the tile's packed instances in depth
-/// order (`stride` floats each, `nfeat` features); `(ox, oy)` is its top-left
-/// pixel and `(width, height)` the image size.
+/// order ([`R_STRIDE`] floats each); `feats` holds `nfp` (padded) features per
+/// feature row; `(ox, oy)` is the tile's top-left pixel and `(width, height)`
+/// the image size.
 ///
 /// On x86-64 CPUs with AVX2 the same code is compiled a second time with
 /// AVX2 enabled (runtime detection; no FMA, so both paths give the same bits).
 pub(crate) fn render_tile(
     records: &[f32],
-    stride: usize,
-    nfeat: usize,
+    feats: &[f32],
+    nfp: usize,
     ox: usize,
     oy: usize,
     width: usize,
@@ -198,36 +232,36 @@ pub(crate) fn render_tile(
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2 (checked just above).
-        return unsafe { render_tile_avx2(records, stride, nfeat, ox, oy, width, height) };
+        return unsafe { render_tile_avx2(records, feats, nfp, ox, oy, width, height) };
     }
-    render_tile_impl(records, stride, nfeat, ox, oy, width, height)
+    render_tile_impl(records, feats, nfp, ox, oy, width, height)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn render_tile_avx2(
     records: &[f32],
-    stride: usize,
-    nfeat: usize,
+    feats: &[f32],
+    nfp: usize,
     ox: usize,
     oy: usize,
     width: usize,
     height: usize,
 ) -> TileOut {
-    render_tile_impl(records, stride, nfeat, ox, oy, width, height)
+    render_tile_impl(records, feats, nfp, ox, oy, width, height)
 }
 
 #[inline(always)]
 fn render_tile_impl(
     records: &[f32],
-    stride: usize,
-    nfeat: usize,
+    feats: &[f32],
+    nfp: usize,
     ox: usize,
     oy: usize,
     width: usize,
     height: usize,
 ) -> TileOut {
-    let mut acc = vec![0.0f32; nfeat * TILE_PIXELS];
+    let mut acc = vec![0.0f32; nfp * TILE_PIXELS];
     // A finished pixel (stopped, or outside the image) has T = 0 in `t`, so
     // it takes no more weight; its real final T is kept in `t_stop`.
     let mut t = [1.0f32; TILE_PIXELS];
@@ -243,18 +277,19 @@ fn render_tile_impl(
     let mut wrow = [0.0f32; LANES];
     let mut alpha = [0.0f32; LANES];
     let mut e = [0.0f32; LANES];
-    let nrec = records.len() / stride.max(1);
+    let nrec = records.len() / R_STRIDE;
     for k in 0..nrec {
         // Every 16 splats: stop early once every pixel has finished.
         if k % 16 == 0 && t.iter().all(|&v| v == 0.0) {
             break;
         }
-        let rec = &records[k * stride..(k + 1) * stride];
+        let rec = &records[k * R_STRIDE..(k + 1) * R_STRIDE];
         let sp = SplatRec::read(rec);
         let y0 = (rec[R_Y0] as usize).max(oy);
         let y1 = (rec[R_Y1] as usize).min(oy + TILE - 1);
         let span = Span::new(&sp, ox);
-        let feat = &rec[R_FEAT..R_FEAT + nfeat];
+        let row = rec_row(rec);
+        let feat = &feats[row * nfp..(row + 1) * nfp];
         let kk = (k + 1) as f32;
         for y in y0..=y1 {
             let Some((h0, h1)) = span.chunks(&sp, ox, y) else {
@@ -266,6 +301,7 @@ fn render_tile_impl(
                 let tr: &mut [f32; LANES] = (&mut t[base..base + LANES]).try_into().unwrap();
                 let sr: &mut [f32; LANES] = (&mut t_stop[base..base + LANES]).try_into().unwrap();
                 let lr: &mut [f32; LANES] = (&mut last[base..base + LANES]).try_into().unwrap();
+                let mut mask = 0u32;
                 for l in 0..LANES {
                     // a = 0 (skipped) or tt = 0 (finished) give w = 0 and leave
                     // the pixel as it is; a non-finished pixel has tt ≥ 1e-4.
@@ -280,23 +316,17 @@ fn render_tile_impl(
                     tr[l] = if keep { nt } else { 0.0 };
                     sr[l] = if stop { tt } else { sr[l] };
                     lr[l] = if blend { kk } else { lr[l] };
+                    mask |= (blend as u32) << l;
                 }
-                // Counted outside the lane loop so that it stays vectorised.
-                let nblend = wrow.iter().filter(|&&w| w > 0.0).count();
-                if nblend == 0 {
-                    continue;
-                }
-                blends += nblend as u64;
-                // Chunk-major accumulator: this chunk's channels are contiguous.
-                let chunk =
-                    &mut acc[(base / LANES) * nfeat * LANES..(base / LANES + 1) * nfeat * LANES];
-                for (ch, &f) in feat.iter().enumerate() {
-                    let a: &mut [f32; LANES] = (&mut chunk[ch * LANES..(ch + 1) * LANES])
-                        .try_into()
-                        .unwrap();
-                    for l in 0..LANES {
-                        a[l] += wrow[l] * f;
-                    }
+                blends += mask.count_ones() as u64;
+                // Per blended pixel, its channels are contiguous: a few full
+                // vectors per blend instead of one mostly idle lane vector per
+                // channel (splats are small, so most lanes of a chunk are off).
+                while mask != 0 {
+                    let l = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    let p = base + l;
+                    axpy_blocks(&mut acc[p * nfp..(p + 1) * nfp], wrow[l], feat);
                 }
             }
         }
@@ -311,16 +341,8 @@ fn render_tile_impl(
             *tv = 1.0;
         }
     }
-    // Back to planar `acc[ch * 256 + p]` for the caller.
-    let mut planar = vec![0.0f32; nfeat * TILE_PIXELS];
-    for p in 0..TILE_PIXELS {
-        let (chunk, l) = (p / LANES, p % LANES);
-        for ch in 0..nfeat {
-            planar[ch * TILE_PIXELS + p] = acc[(chunk * nfeat + ch) * LANES + l];
-        }
-    }
     TileOut {
-        acc: planar,
+        acc,
         t: t_out,
         last: last.iter().map(|&v| v as u32).collect(),
         blends,
@@ -340,11 +362,12 @@ mod tests {
             return;
         }
         let nfeat = 5;
-        let stride = R_FEAT + nfeat;
+        let nfp = padded(nfeat);
         let mut recs = Vec::new();
+        let mut feats = vec![0.0f32; 40 * nfp];
         for k in 0..40 {
             let f = k as f32;
-            let mut r = vec![0.0f32; stride];
+            let mut r = vec![0.0f32; R_STRIDE];
             r[R_PX] = 3.0 + (f * 1.37) % 12.0;
             r[R_PY] = 2.0 + (f * 2.11) % 13.0;
             r[R_QA] = 0.2 + 0.01 * f;
@@ -355,14 +378,17 @@ mod tests {
             r[R_X1] = (r[R_PX] + 6.0).floor().min(15.0);
             r[R_Y0] = (r[R_PY] - 6.0).ceil().max(0.0);
             r[R_Y1] = (r[R_PY] + 6.0).floor().min(15.0);
+            // Ranks in reverse so the feature lookup is exercised.
+            let rank = 39 - k;
+            r[R_ROW] = f32::from_bits(rank as u32);
             for j in 0..nfeat {
-                r[R_FEAT + j] = 0.1 * (j as f32 + f);
+                feats[rank * nfp + j] = 0.1 * (j as f32 + f);
             }
             recs.extend(r);
         }
-        let a = render_tile_impl(&recs, stride, nfeat, 0, 0, 16, 14);
+        let a = render_tile_impl(&recs, &feats, nfp, 0, 0, 16, 14);
         // SAFETY: AVX2 checked above.
-        let b = unsafe { render_tile_avx2(&recs, stride, nfeat, 0, 0, 16, 14) };
+        let b = unsafe { render_tile_avx2(&recs, &feats, nfp, 0, 0, 16, 14) };
         assert_eq!(a.acc, b.acc);
         assert_eq!(a.t, b.t);
         assert_eq!(a.last, b.last);

@@ -5,7 +5,7 @@
 
 use super::backward::{self, G_FEAT, G_O, G_PX, G_PY, G_QA, G_QB, G_QC, TileIn};
 use super::bin::{TILE, TILE_PIXELS};
-use super::forward::LANES;
+use super::forward::{self, R_STRIDE};
 use super::project::{self, Cam, ParamGrad, SplatGrad};
 use super::{BackwardTimings, GradRequest, Gradients, ImageGrads, Saved};
 use crate::geom::{Intrinsics, Pose};
@@ -89,14 +89,14 @@ pub(crate) fn backward(
         slices.push(a);
         rest = b;
     }
-    let stride = saved.stride;
+    let nap = forward::padded(nact);
     slices.into_par_iter().enumerate().for_each(|(t, out)| {
         let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
         if a == b {
             return;
         }
         let (ox, oy) = ((t % bins.tiles_x) * TILE, (t / bins.tiles_x) * TILE);
-        let mut g = vec![0.0f32; nact * TILE_PIXELS];
+        let mut g = vec![0.0f32; nap * TILE_PIXELS];
         let mut t_final = vec![1.0f32; TILE_PIXELS];
         let mut last = vec![0u32; TILE_PIXELS];
         let nx = TILE.min(w - ox);
@@ -105,18 +105,17 @@ pub(crate) fn backward(
             let dst = ly * TILE;
             t_final[dst..dst + nx].copy_from_slice(&saved.final_t[src..src + nx]);
             last[dst..dst + nx].copy_from_slice(&saved.last[src..src + nx]);
-            for x in 0..nx {
-                let p = dst + x;
-                let (chunk, l) = (p / LANES, p % LANES);
-                for (c, act) in active.iter().enumerate() {
-                    g[(chunk * nact + c) * LANES + l] = act.plane[src + x];
+            for (c, act) in active.iter().enumerate() {
+                for x in 0..nx {
+                    g[(dst + x) * nap + c] = act.plane[src + x];
                 }
             }
         }
         backward::backward_tile(
             &TileIn {
-                records: &saved.records[a * stride..b * stride],
-                stride,
+                records: &saved.records[a * R_STRIDE..b * R_STRIDE],
+                feats: &saved.feats,
+                nfp: saved.nfp,
                 active: &feat_idx,
                 g: &g,
                 t_final: &t_final,

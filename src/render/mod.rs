@@ -21,8 +21,10 @@ use crate::geom::{Intrinsics, Pose};
 use crate::img::Image;
 use crate::map::{GaussianMap, MapGrads};
 use crate::{Error, Result};
-use bin::{Bins, TILE_PIXELS};
-use forward::{R_FEAT, R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_X0, R_X1, R_Y0, R_Y1, TileOut};
+use bin::Bins;
+use forward::{
+    R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_ROW, R_STRIDE, R_X0, R_X1, R_Y0, R_Y1, TileOut,
+};
 use project::{Cam, Splat};
 use rayon::prelude::*;
 use std::time::Instant;
@@ -158,8 +160,12 @@ pub struct Saved {
     /// Gaussian index of each projected (not culled) splat, ascending.
     pub(crate) ids: Vec<u32>,
     pub(crate) bins: Bins,
-    pub(crate) stride: usize,
+    /// Per-instance records, [`forward::R_STRIDE`] floats each.
     pub(crate) records: Vec<f32>,
+    /// Features of each projected splat (same order as `ids`), `nfp` floats each
+    /// (layout order, zero padded).
+    pub(crate) feats: Vec<f32>,
+    pub(crate) nfp: usize,
     pub(crate) final_t: Vec<f32>,
     pub(crate) last: Vec<u32>,
     pub(crate) blends: u64,
@@ -227,8 +233,9 @@ pub fn render(
     let t1 = Instant::now();
     let (w, h) = (intr.width, intr.height);
     let bins = bin::bin(&splats, w, h);
-    let stride = R_FEAT + layout.nfeat;
-    let records = pack(map, &layout, &ids, &splats, &bins, stride);
+    let nfp = forward::padded(layout.nfeat);
+    let records = pack(&splats, &bins);
+    let feats = pack_features(map, &layout, &ids, &splats, nfp);
     let t2 = Instant::now();
     let ntiles = bins.tiles_x * bins.tiles_y;
     let outs: Vec<TileOut> = (0..ntiles)
@@ -236,9 +243,9 @@ pub fn render(
         .map(|t| {
             let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
             forward::render_tile(
-                &records[a * stride..b * stride],
-                stride,
-                layout.nfeat,
+                &records[a * R_STRIDE..b * R_STRIDE],
+                &feats,
+                nfp,
                 (t % bins.tiles_x) * TILE,
                 (t / bins.tiles_x) * TILE,
                 w,
@@ -246,7 +253,7 @@ pub fn render(
             )
         })
         .collect();
-    let mut feats = Image::zeros(w, h, layout.nfeat);
+    let mut image = Image::zeros(w, h, layout.nfeat);
     let mut final_t = vec![1.0f32; w * h];
     let mut last = vec![0u32; w * h];
     let mut blends = 0u64;
@@ -260,12 +267,14 @@ pub fn render(
             final_t[dst..dst + nx].copy_from_slice(&o.t[src..src + nx]);
             last[dst..dst + nx].copy_from_slice(&o.last[src..src + nx]);
             for ch in 0..layout.nfeat {
-                let s = ch * TILE_PIXELS + src;
-                feats.plane_mut(ch)[dst..dst + nx].copy_from_slice(&o.acc[s..s + nx]);
+                let plane = &mut image.plane_mut(ch)[dst..dst + nx];
+                for (x, v) in plane.iter_mut().enumerate() {
+                    *v = o.acc[(src + x) * nfp + ch];
+                }
             }
         }
     }
-    let out = split_outputs(feats, &layout);
+    let out = split_outputs(image, &layout);
     let t3 = Instant::now();
     let saved = Saved {
         intr: Some(*intr),
@@ -274,8 +283,9 @@ pub fn render(
         layout,
         ids,
         bins,
-        stride,
         records,
+        feats,
+        nfp,
         final_t,
         last,
         blends,
@@ -289,24 +299,15 @@ pub fn render(
 }
 
 /// Packs one record per splat instance, contiguous per tile in depth order.
-fn pack(
-    map: &GaussianMap,
-    layout: &Layout,
-    ids: &[u32],
-    splats: &[Splat],
-    bins: &Bins,
-    stride: usize,
-) -> Vec<f32> {
-    let mut records = vec![0.0f32; bins.inst_splat.len() * stride];
-    let c = map.num_classes;
+fn pack(splats: &[Splat], bins: &Bins) -> Vec<f32> {
+    let mut records = vec![0.0f32; bins.inst_splat.len() * R_STRIDE];
     records
-        .par_chunks_mut(stride.max(1))
-        .with_min_len(256)
+        .par_chunks_mut(R_STRIDE)
+        .with_min_len(1024)
         .zip(bins.inst_splat.par_iter())
         .for_each(|(rec, &rank)| {
-            let pos = bins.order[rank as usize] as usize;
-            let s = &splats[pos];
-            let id = ids[pos] as usize;
+            let pos = bins.order[rank as usize];
+            let s = &splats[pos as usize];
             rec[R_PX] = s.px;
             rec[R_PY] = s.py;
             rec[R_QA] = s.conic[0];
@@ -317,7 +318,28 @@ fn pack(
             rec[R_X1] = s.bbox[1] as f32;
             rec[R_Y0] = s.bbox[2] as f32;
             rec[R_Y1] = s.bbox[3] as f32;
-            let f = &mut rec[R_FEAT..];
+            rec[R_ROW] = f32::from_bits(pos);
+        });
+    records
+}
+
+/// Features of each projected splat, one padded row of `nfp` per position
+/// in the projected (Gaussian-index) list, so the map is read in order.
+fn pack_features(
+    map: &GaussianMap,
+    layout: &Layout,
+    ids: &[u32],
+    splats: &[Splat],
+    nfp: usize,
+) -> Vec<f32> {
+    let mut feats = vec![0.0f32; splats.len() * nfp];
+    let c = map.num_classes;
+    feats
+        .par_chunks_mut(nfp)
+        .with_min_len(1024)
+        .zip(splats.par_iter().zip(ids.par_iter()))
+        .for_each(|(f, (s, &id))| {
+            let id = id as usize;
             if let Some(o) = layout.color {
                 f[o..o + 3].copy_from_slice(&map.colors[3 * id..3 * id + 3]);
             }
@@ -334,7 +356,7 @@ fn pack(
                 f[o..o + c].copy_from_slice(&map.semantics[c * id..c * (id + 1)]);
             }
         });
-    records
+    feats
 }
 
 /// Splits the feature image into the requested outputs.
