@@ -9,7 +9,8 @@
 
 use super::bin::{TILE, TILE_PIXELS};
 use super::forward::{
-    ALPHA_MAX, FEAT_BLOCK, LANES, R_STRIDE, R_Y0, R_Y1, Span, SplatRec, alpha_row, rec_row,
+    ALPHA_MAX, FEAT_BLOCK, LANES, PADDED_PIXELS, R_STRIDE, R_Y0, R_Y1, ROW, Span, SplatRec,
+    alpha_row, rec_row,
 };
 
 /// Gradient record of one splat instance: ∂L/∂(px, py, Qa, Qb, Qc, o), then
@@ -79,13 +80,15 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
         oy,
         ..
     } = *inp;
-    let mut t = [0.0f32; TILE_PIXELS];
-    t.copy_from_slice(inp.t_final);
-    let mut lastf = [0.0f32; TILE_PIXELS];
-    for (d, &v) in lastf.iter_mut().zip(inp.last) {
-        *d = v as f32;
+    // Padded rows as in the forward; padding has last = 0, so never active.
+    let mut t = [0.0f32; PADDED_PIXELS];
+    let mut lastf = [0.0f32; PADDED_PIXELS];
+    for p in 0..TILE_PIXELS {
+        let q = (p / TILE) * ROW + p % TILE;
+        t[q] = inp.t_final[p];
+        lastf[q] = inp.last[p] as f32;
     }
-    let mut gs = [0.0f32; TILE_PIXELS];
+    let mut gs = [0.0f32; PADDED_PIXELS];
     let kmax = inp.last.iter().copied().max().unwrap_or(0) as usize;
     // Per splat: its active features (padded) and ∂L/∂feature accumulators.
     let mut fa = vec![0.0f32; nap];
@@ -111,14 +114,14 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
         let mut touched = false;
         for y in y0..=y1 {
             let dy = y as f32 - py;
-            let Some((h0, h1)) = span.chunks(&sp, ox, y) else {
+            let Some((c0, c1)) = span.cols(&sp, ox, y) else {
                 continue;
             };
-            for h in h0..=h1 {
-                let base = (y - oy) * TILE + h * LANES;
-                let cx0 = ox + h * LANES;
+            for cx in (c0..=c1).step_by(LANES) {
+                let q = (y - oy) * ROW + cx;
+                let cx0 = ox + cx;
                 alpha_row(&sp, cx0, y, &mut alpha, &mut e);
-                let lr: &[f32; LANES] = (&lastf[base..base + LANES]).try_into().unwrap();
+                let lr: &[f32; LANES] = (&lastf[q..q + LANES]).try_into().unwrap();
                 // Active: blended in the forward (valid and not after the last).
                 let mut mask = 0u32;
                 for l in 0..LANES {
@@ -130,8 +133,8 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
                     continue;
                 }
                 touched = true;
-                let tr: &mut [f32; LANES] = (&mut t[base..base + LANES]).try_into().unwrap();
-                let gsr: &mut [f32; LANES] = (&mut gs[base..base + LANES]).try_into().unwrap();
+                let tr: &mut [f32; LANES] = (&mut t[q..q + LANES]).try_into().unwrap();
+                let gsr: &mut [f32; LANES] = (&mut gs[q..q + LANES]).try_into().unwrap();
                 let mut tk = [0.0f32; LANES];
                 for l in 0..LANES {
                     let a = alpha[l];
@@ -144,7 +147,7 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
                 while mask != 0 {
                     let l = mask.trailing_zeros() as usize;
                     mask &= mask - 1;
-                    let p = base + l;
+                    let p = (y - oy) * TILE + cx + l;
                     let w = wrow[l];
                     let mut s8 = [0.0f32; FEAT_BLOCK];
                     for ((gb, fb), db) in g[p * nap..(p + 1) * nap]

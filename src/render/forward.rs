@@ -117,8 +117,14 @@ impl SplatRec {
     }
 }
 
-/// Pixels processed together (half a tile row).
+/// Pixels processed together (a window of one tile row).
 pub(crate) const LANES: usize = 8;
+/// Row stride of the per-pixel tile state: a tile row plus one window of
+/// padding, so a window may start at any column. Padding pixels are
+/// "finished" (T = 0, last = 0), so they never take weight.
+pub(crate) const ROW: usize = TILE + LANES;
+/// Size of the padded per-pixel tile state.
+pub(crate) const PADDED_PIXELS: usize = TILE * ROW;
 
 /// Per-splat bounds of the region where α ≥ 1/255 is possible, used to skip
 /// rows and chunks that no pixel of could pass (pure work saving: the
@@ -146,10 +152,12 @@ impl Span {
         }
     }
 
-    /// Chunks `h0..=h1` of row `y` (tile origin `ox`) that may hold a pixel
-    /// with α ≥ 1/255; `None` when the row cannot.
+    /// Tile-local columns `c0..=c1` of row `y` (tile origin `ox`) outside
+    /// which no pixel can have α ≥ 1/255; `None` when the row cannot. The
+    /// kernels cover them with windows of [`LANES`] pixels starting at `c0`
+    /// (a small splat's row then costs one window, not two aligned halves).
     #[inline(always)]
-    pub fn chunks(&self, s: &SplatRec, ox: usize, y: usize) -> Option<(usize, usize)> {
+    pub fn cols(&self, s: &SplatRec, ox: usize, y: usize) -> Option<(usize, usize)> {
         let dy = y as f32 - s.py;
         let smin = 0.5 * dy * dy * self.schur;
         if smin > self.tau {
@@ -172,7 +180,7 @@ impl Span {
         if x0 > x1 {
             return None;
         }
-        Some(((x0 - ox) / LANES, (x1 - ox) / LANES))
+        Some((x0 - ox, x1 - ox))
     }
 }
 
@@ -264,13 +272,15 @@ fn render_tile_impl(
     let mut acc = vec![0.0f32; nfp * TILE_PIXELS];
     // A finished pixel (stopped, or outside the image) has T = 0 in `t`, so
     // it takes no more weight; its real final T is kept in `t_stop`.
-    let mut t = [1.0f32; TILE_PIXELS];
-    let mut t_stop = [0.0f32; TILE_PIXELS];
+    // Padded rows (see [`ROW`]).
+    let mut t = [0.0f32; PADDED_PIXELS];
+    let mut t_stop = [0.0f32; PADDED_PIXELS];
     // Last-contributor count as f32 (exact below 2²⁴) keeps the lanes uniform.
-    let mut last = [0.0f32; TILE_PIXELS];
-    for (p, tv) in t.iter_mut().enumerate() {
-        if ox + p % TILE >= width || oy + p / TILE >= height {
-            *tv = 0.0;
+    let mut last = [0.0f32; PADDED_PIXELS];
+    for (q, tv) in t.iter_mut().enumerate() {
+        let (x, y) = (q % ROW, q / ROW);
+        if x < TILE && ox + x < width && oy + y < height {
+            *tv = 1.0;
         }
     }
     let mut blends = 0u64;
@@ -292,15 +302,15 @@ fn render_tile_impl(
         let feat = &feats[row * nfp..(row + 1) * nfp];
         let kk = (k + 1) as f32;
         for y in y0..=y1 {
-            let Some((h0, h1)) = span.chunks(&sp, ox, y) else {
+            let Some((c0, c1)) = span.cols(&sp, ox, y) else {
                 continue;
             };
-            for h in h0..=h1 {
-                let base = (y - oy) * TILE + h * LANES;
-                alpha_row(&sp, ox + h * LANES, y, &mut alpha, &mut e);
-                let tr: &mut [f32; LANES] = (&mut t[base..base + LANES]).try_into().unwrap();
-                let sr: &mut [f32; LANES] = (&mut t_stop[base..base + LANES]).try_into().unwrap();
-                let lr: &mut [f32; LANES] = (&mut last[base..base + LANES]).try_into().unwrap();
+            for cx in (c0..=c1).step_by(LANES) {
+                let q = (y - oy) * ROW + cx;
+                alpha_row(&sp, ox + cx, y, &mut alpha, &mut e);
+                let tr: &mut [f32; LANES] = (&mut t[q..q + LANES]).try_into().unwrap();
+                let sr: &mut [f32; LANES] = (&mut t_stop[q..q + LANES]).try_into().unwrap();
+                let lr: &mut [f32; LANES] = (&mut last[q..q + LANES]).try_into().unwrap();
                 let mut mask = 0u32;
                 for l in 0..LANES {
                     // a = 0 (skipped) or tt = 0 (finished) give w = 0 and leave
@@ -325,15 +335,19 @@ fn render_tile_impl(
                 while mask != 0 {
                     let l = mask.trailing_zeros() as usize;
                     mask &= mask - 1;
-                    let p = base + l;
+                    // Blended pixels are inside the tile (padding has T = 0).
+                    let p = (y - oy) * TILE + cx + l;
                     axpy_blocks(&mut acc[p * nfp..(p + 1) * nfp], wrow[l], feat);
                 }
             }
         }
     }
     let mut t_out = vec![0.0f32; TILE_PIXELS];
+    let mut last_out = vec![0u32; TILE_PIXELS];
     for p in 0..TILE_PIXELS {
-        t_out[p] = if t[p] > 0.0 { t[p] } else { t_stop[p] };
+        let q = (p / TILE) * ROW + p % TILE;
+        t_out[p] = if t[q] > 0.0 { t[q] } else { t_stop[q] };
+        last_out[p] = last[q] as u32;
     }
     // Outside-image pixels report T = 1 (nothing rendered there).
     for (p, tv) in t_out.iter_mut().enumerate() {
@@ -344,7 +358,7 @@ fn render_tile_impl(
     TileOut {
         acc,
         t: t_out,
-        last: last.iter().map(|&v| v as u32).collect(),
+        last: last_out,
         blends,
     }
 }
