@@ -129,13 +129,17 @@ pub(crate) fn backward(
     let t1 = Instant::now();
     let l = saved.layout;
     // Per visible splat (depth order): fixed-order sum of its instances, then
-    // the projection backward.
-    let per_splat: Vec<(ParamGrad, Vec<f32>)> = (0..bins.order.len())
-        .into_par_iter()
+    // the projection backward. Feature sums go straight into one flat buffer
+    // (no per-splat allocation).
+    let nvis = bins.order.len();
+    let mut dsum = vec![0.0f32; nvis * nact];
+    let per_splat: Vec<ParamGrad> = dsum
+        .par_chunks_mut(nact)
         .with_min_len(256)
+        .enumerate()
         .map_init(
             || vec![0.0f32; gstride],
-            |sum, rank| {
+            |sum, (rank, dfeat)| {
                 let pos = bins.order[rank] as usize;
                 let id = saved.ids[pos] as usize;
                 sum.iter_mut().for_each(|v| *v = 0.0);
@@ -147,14 +151,7 @@ pub(crate) fn backward(
                         *s += v;
                     }
                 }
-                // Feature gradients only where a parameter receives them.
-                let mut dfeat = Vec::new();
-                if want.params && (l.color.is_some() || l.semantics.is_some()) {
-                    dfeat = vec![0.0f32; l.nfeat];
-                    for (c, &fi) in feat_idx.iter().enumerate() {
-                        dfeat[fi] = sum[G_FEAT + c];
-                    }
-                }
+                dfeat.copy_from_slice(&sum[G_FEAT..]);
                 let z = project::camera_point(map, id, &cam).z;
                 let mut dz = 0.0;
                 for (c, &fi) in feat_idx.iter().enumerate() {
@@ -172,14 +169,14 @@ pub(crate) fn backward(
                     opacity: sum[G_O],
                     z: dz,
                 };
-                (project::project_backward(map, id, &cam, &sg), dfeat)
+                project::project_backward(map, id, &cam, &sg)
             },
         )
         .collect();
     if let Some(pg) = result.params.as_mut() {
         let d = map.scale_kind.dim();
         let c = map.num_classes;
-        for (rank, (g, dfeat)) in per_splat.iter().enumerate() {
+        for (rank, g) in per_splat.iter().enumerate() {
             let id = saved.ids[bins.order[rank] as usize] as usize;
             pg.means[3 * id..3 * id + 3].copy_from_slice(&g.mean);
             pg.log_scales[d * id..d * (id + 1)].copy_from_slice(&g.log_scale[..d]);
@@ -187,16 +184,20 @@ pub(crate) fn backward(
                 pg.quats[4 * id..4 * id + 4].copy_from_slice(&g.quat);
             }
             pg.opacity_logits[id] = g.opacity_logit;
-            if let Some(o) = l.color {
-                pg.colors[3 * id..3 * id + 3].copy_from_slice(&dfeat[o..o + 3]);
-            }
-            if let Some(o) = l.semantics {
-                pg.semantics[c * id..c * (id + 1)].copy_from_slice(&dfeat[o..o + c]);
+            // Feature gradients of the active channels (the rest stay 0).
+            let dfeat = &dsum[rank * nact..(rank + 1) * nact];
+            for (&fi, &v) in feat_idx.iter().zip(dfeat) {
+                if let Some(o) = l.color.filter(|&o| (o..o + 3).contains(&fi)) {
+                    pg.colors[3 * id + fi - o] = v;
+                }
+                if let Some(o) = l.semantics.filter(|&o| (o..o + c).contains(&fi)) {
+                    pg.semantics[c * id + fi - o] = v;
+                }
             }
         }
     }
     if let Some(p) = result.pose.as_mut() {
-        for (g, _) in &per_splat {
+        for g in &per_splat {
             for (acc, v) in p.iter_mut().zip(&g.pose) {
                 *acc += v;
             }

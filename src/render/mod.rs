@@ -253,7 +253,6 @@ pub fn render(
             )
         })
         .collect();
-    let mut image = Image::zeros(w, h, layout.nfeat);
     let mut final_t = vec![1.0f32; w * h];
     let mut last = vec![0u32; w * h];
     let mut blends = 0u64;
@@ -266,15 +265,9 @@ pub fn render(
             let src = ly * TILE;
             final_t[dst..dst + nx].copy_from_slice(&o.t[src..src + nx]);
             last[dst..dst + nx].copy_from_slice(&o.last[src..src + nx]);
-            for ch in 0..layout.nfeat {
-                let plane = &mut image.plane_mut(ch)[dst..dst + nx];
-                for (x, v) in plane.iter_mut().enumerate() {
-                    *v = o.acc[(src + x) * nfp + ch];
-                }
-            }
         }
     }
-    let out = split_outputs(image, &layout);
+    let out = write_outputs(&outs, &bins, &layout, nfp, w, h);
     let t3 = Instant::now();
     let saved = Saved {
         intr: Some(*intr),
@@ -359,24 +352,60 @@ fn pack_features(
     feats
 }
 
-/// Splits the feature image into the requested outputs.
-fn split_outputs(feats: Image, layout: &Layout) -> RenderOutput {
-    let (w, h) = (feats.width, feats.height);
-    let n = w * h;
-    let take = |off: Option<usize>, k: usize| {
-        off.map(|o| Image {
-            width: w,
-            height: h,
-            channels: k,
-            data: feats.data[o * n..(o + k) * n].to_vec(),
-        })
-    };
+/// Writes the requested output images straight from the tiles' pixel-major
+/// accumulators, in parallel over bands of one tile row (each band owns its
+/// rows of every plane, so nothing depends on the thread count).
+fn write_outputs(
+    outs: &[TileOut],
+    bins: &Bins,
+    layout: &Layout,
+    nfp: usize,
+    w: usize,
+    h: usize,
+) -> RenderOutput {
+    let mk = |off: Option<usize>, k: usize| off.map(|o| (o, Image::zeros(w, h, k)));
+    let mut imgs = [
+        mk(layout.color, 3),
+        mk(layout.depth, 1),
+        mk(layout.depth2, 1),
+        mk(layout.silhouette, 1),
+        mk(layout.semantics, layout.num_classes),
+    ];
+    // bands[ty] = (feature channel, that band's rows of its plane).
+    let mut bands: Vec<Vec<(usize, &mut [f32])>> = (0..bins.tiles_y).map(|_| Vec::new()).collect();
+    for (o, img) in imgs.iter_mut().flatten() {
+        for (c, plane) in img.data.chunks_mut(w * h).enumerate() {
+            for (ty, band) in plane.chunks_mut(TILE * w).enumerate() {
+                bands[ty].push((*o + c, band));
+            }
+        }
+    }
+    bands
+        .into_par_iter()
+        .enumerate()
+        .for_each(|(ty, mut planes)| {
+            for tx in 0..bins.tiles_x {
+                let to = &outs[ty * bins.tiles_x + tx];
+                let ox = tx * TILE;
+                let nx = TILE.min(w - ox);
+                for ly in 0..TILE.min(h - ty * TILE) {
+                    let src = ly * TILE;
+                    for (ch, band) in planes.iter_mut() {
+                        let dst = ly * w + ox;
+                        for (x, v) in band[dst..dst + nx].iter_mut().enumerate() {
+                            *v = to.acc[(src + x) * nfp + *ch];
+                        }
+                    }
+                }
+            }
+        });
+    let [color, depth, depth2, silhouette, semantics] = imgs.map(|v| v.map(|(_, img)| img));
     RenderOutput {
-        color: take(layout.color, 3),
-        depth: take(layout.depth, 1),
-        depth2: take(layout.depth2, 1),
-        silhouette: take(layout.silhouette, 1),
-        semantics: take(layout.semantics, layout.num_classes),
+        color,
+        depth,
+        depth2,
+        silhouette,
+        semantics,
     }
 }
 
