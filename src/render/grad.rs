@@ -15,6 +15,11 @@ use crate::{Error, Result};
 use rayon::prelude::*;
 use std::time::Instant;
 
+thread_local! {
+    /// Per-instance gradient records of the last backward on this thread.
+    static INST_SCRATCH: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
 /// One active upstream channel: which record feature it multiplies, and its
 /// plane of `∂L/∂image`.
 struct Active<'a> {
@@ -79,7 +84,12 @@ pub(crate) fn backward(
     let gstride = G_FEAT + nact;
     let feat_idx: Vec<usize> = active.iter().map(|a| a.feat).collect();
     let ntiles = bins.tiles_x * bins.tiles_y;
-    let mut inst_grads = vec![0.0f32; bins.inst_splat.len() * gstride];
+    // Reused across calls on this thread: a fresh buffer this size (tens of
+    // MB) costs more in page faults than the kernel writes into it. Every
+    // record is overwritten by its tile, so the old contents never matter.
+    let mut inst_grads = INST_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    inst_grads.clear();
+    inst_grads.resize(bins.inst_splat.len() * gstride, 0.0);
     // Disjoint per-tile output slices, split in tile order.
     let mut slices: Vec<&mut [f32]> = Vec::with_capacity(ntiles);
     let mut rest = &mut inst_grads[..];
@@ -203,6 +213,7 @@ pub(crate) fn backward(
             }
         }
     }
+    INST_SCRATCH.with(|c| *c.borrow_mut() = inst_grads);
     let t2 = Instant::now();
     Ok((
         result,
