@@ -5,7 +5,7 @@
 
 use super::backward::{self, G_FEAT, G_O, G_PX, G_PY, G_QA, G_QB, G_QC, TileIn};
 use super::bin::{TILE, TILE_PIXELS};
-use super::forward::LANES;
+use super::forward::{self, R_STRIDE};
 use super::project::{self, Cam, ParamGrad, SplatGrad};
 use super::{BackwardTimings, GradRequest, Gradients, ImageGrads, Saved};
 use crate::geom::{Intrinsics, Pose};
@@ -14,6 +14,11 @@ use crate::map::{GaussianMap, MapGrads};
 use crate::{Error, Result};
 use rayon::prelude::*;
 use std::time::Instant;
+
+thread_local! {
+    /// Per-instance gradient records of the last backward on this thread.
+    static INST_SCRATCH: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
+}
 
 /// One active upstream channel: which record feature it multiplies, and its
 /// plane of `∂L/∂image`.
@@ -79,7 +84,12 @@ pub(crate) fn backward(
     let gstride = G_FEAT + nact;
     let feat_idx: Vec<usize> = active.iter().map(|a| a.feat).collect();
     let ntiles = bins.tiles_x * bins.tiles_y;
-    let mut inst_grads = vec![0.0f32; bins.inst_splat.len() * gstride];
+    // Reused across calls on this thread: a fresh buffer this size (tens of
+    // MB) costs more in page faults than the kernel writes into it. Every
+    // record is overwritten by its tile, so the old contents never matter.
+    let mut inst_grads = INST_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    inst_grads.clear();
+    inst_grads.resize(bins.inst_splat.len() * gstride, 0.0);
     // Disjoint per-tile output slices, split in tile order.
     let mut slices: Vec<&mut [f32]> = Vec::with_capacity(ntiles);
     let mut rest = &mut inst_grads[..];
@@ -89,14 +99,14 @@ pub(crate) fn backward(
         slices.push(a);
         rest = b;
     }
-    let stride = saved.stride;
+    let nap = forward::padded(nact);
     slices.into_par_iter().enumerate().for_each(|(t, out)| {
         let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
         if a == b {
             return;
         }
         let (ox, oy) = ((t % bins.tiles_x) * TILE, (t / bins.tiles_x) * TILE);
-        let mut g = vec![0.0f32; nact * TILE_PIXELS];
+        let mut g = vec![0.0f32; nap * TILE_PIXELS];
         let mut t_final = vec![1.0f32; TILE_PIXELS];
         let mut last = vec![0u32; TILE_PIXELS];
         let nx = TILE.min(w - ox);
@@ -105,18 +115,17 @@ pub(crate) fn backward(
             let dst = ly * TILE;
             t_final[dst..dst + nx].copy_from_slice(&saved.final_t[src..src + nx]);
             last[dst..dst + nx].copy_from_slice(&saved.last[src..src + nx]);
-            for x in 0..nx {
-                let p = dst + x;
-                let (chunk, l) = (p / LANES, p % LANES);
-                for (c, act) in active.iter().enumerate() {
-                    g[(chunk * nact + c) * LANES + l] = act.plane[src + x];
+            for (c, act) in active.iter().enumerate() {
+                for x in 0..nx {
+                    g[(dst + x) * nap + c] = act.plane[src + x];
                 }
             }
         }
         backward::backward_tile(
             &TileIn {
-                records: &saved.records[a * stride..b * stride],
-                stride,
+                records: &saved.records[a * R_STRIDE..b * R_STRIDE],
+                feats: &saved.feats,
+                nfp: saved.nfp,
                 active: &feat_idx,
                 g: &g,
                 t_final: &t_final,
@@ -130,13 +139,17 @@ pub(crate) fn backward(
     let t1 = Instant::now();
     let l = saved.layout;
     // Per visible splat (depth order): fixed-order sum of its instances, then
-    // the projection backward.
-    let per_splat: Vec<(ParamGrad, Vec<f32>)> = (0..bins.order.len())
-        .into_par_iter()
+    // the projection backward. Feature sums go straight into one flat buffer
+    // (no per-splat allocation).
+    let nvis = bins.order.len();
+    let mut dsum = vec![0.0f32; nvis * nact];
+    let per_splat: Vec<ParamGrad> = dsum
+        .par_chunks_mut(nact)
         .with_min_len(256)
+        .enumerate()
         .map_init(
             || vec![0.0f32; gstride],
-            |sum, rank| {
+            |sum, (rank, dfeat)| {
                 let pos = bins.order[rank] as usize;
                 let id = saved.ids[pos] as usize;
                 sum.iter_mut().for_each(|v| *v = 0.0);
@@ -148,14 +161,7 @@ pub(crate) fn backward(
                         *s += v;
                     }
                 }
-                // Feature gradients only where a parameter receives them.
-                let mut dfeat = Vec::new();
-                if want.params && (l.color.is_some() || l.semantics.is_some()) {
-                    dfeat = vec![0.0f32; l.nfeat];
-                    for (c, &fi) in feat_idx.iter().enumerate() {
-                        dfeat[fi] = sum[G_FEAT + c];
-                    }
-                }
+                dfeat.copy_from_slice(&sum[G_FEAT..]);
                 let z = project::camera_point(map, id, &cam).z;
                 let mut dz = 0.0;
                 for (c, &fi) in feat_idx.iter().enumerate() {
@@ -173,14 +179,14 @@ pub(crate) fn backward(
                     opacity: sum[G_O],
                     z: dz,
                 };
-                (project::project_backward(map, id, &cam, &sg), dfeat)
+                project::project_backward(map, id, &cam, &sg)
             },
         )
         .collect();
     if let Some(pg) = result.params.as_mut() {
         let d = map.scale_kind.dim();
         let c = map.num_classes;
-        for (rank, (g, dfeat)) in per_splat.iter().enumerate() {
+        for (rank, g) in per_splat.iter().enumerate() {
             let id = saved.ids[bins.order[rank] as usize] as usize;
             pg.means[3 * id..3 * id + 3].copy_from_slice(&g.mean);
             pg.log_scales[d * id..d * (id + 1)].copy_from_slice(&g.log_scale[..d]);
@@ -188,21 +194,26 @@ pub(crate) fn backward(
                 pg.quats[4 * id..4 * id + 4].copy_from_slice(&g.quat);
             }
             pg.opacity_logits[id] = g.opacity_logit;
-            if let Some(o) = l.color {
-                pg.colors[3 * id..3 * id + 3].copy_from_slice(&dfeat[o..o + 3]);
-            }
-            if let Some(o) = l.semantics {
-                pg.semantics[c * id..c * (id + 1)].copy_from_slice(&dfeat[o..o + c]);
+            // Feature gradients of the active channels (the rest stay 0).
+            let dfeat = &dsum[rank * nact..(rank + 1) * nact];
+            for (&fi, &v) in feat_idx.iter().zip(dfeat) {
+                if let Some(o) = l.color.filter(|&o| (o..o + 3).contains(&fi)) {
+                    pg.colors[3 * id + fi - o] = v;
+                }
+                if let Some(o) = l.semantics.filter(|&o| (o..o + c).contains(&fi)) {
+                    pg.semantics[c * id + fi - o] = v;
+                }
             }
         }
     }
     if let Some(p) = result.pose.as_mut() {
-        for (g, _) in &per_splat {
+        for g in &per_splat {
             for (acc, v) in p.iter_mut().zip(&g.pose) {
                 *acc += v;
             }
         }
     }
+    INST_SCRATCH.with(|c| *c.borrow_mut() = inst_grads);
     let t2 = Instant::now();
     Ok((
         result,
