@@ -6,7 +6,7 @@
 //! by a ChaCha RNG seeded from `(config seed, frame index)` so frames are
 //! independent, can be made in parallel, and the output is byte-identical
 //! for the same config. [`write_sequence`] writes the Replica / NICE-SLAM
-//! layout (see `docs/readme/synth.md`); `Generator` also implements
+//! layout (see the README section "Synthetic benchmark"); `Generator` also implements
 //! [`Dataset`] for use without files.
 //!
 //! Frames: the world frame is the first camera's frame, so frame 0's
