@@ -120,6 +120,10 @@ pub struct MappingConfig {
     pub lr_log_scales: f64,
     pub lr_semantics: f64,
     pub adam_eps: f64,
+    /// Run one more densify + mapping round on the last frame when the
+    /// sequence ends between mapping frames ([`crate::slam::System::finish`]),
+    /// so content first seen in the last `every − 1` frames is in the final map.
+    pub final_round: bool,
 }
 
 impl Default for MappingConfig {
@@ -141,6 +145,7 @@ impl Default for MappingConfig {
             lr_log_scales: 1e-3,
             lr_semantics: 2.5e-3,
             adam_eps: 1e-15,
+            final_round: true,
         }
     }
 }

@@ -125,6 +125,14 @@ pub fn run(
         logln(&log_line(&r))?;
         progress(&r, &sys.timing(), n);
     }
+    if let Some((added, stats, pruned)) = sys.finish()? {
+        logln(&format!(
+            "final mapping round on frame {}: {added} Gaussians added, {} pruned, mean loss {:.4e}",
+            n - 1,
+            pruned.transparent + pruned.too_big,
+            stats.mean_total
+        ))?;
+    }
     let timing = sys.timing();
     let est = write_trajectories(&dir, &timestamps, sys.trajectory_cw(), &gt)?;
     crate::map::ply::write_ply(&dir.join("map.ply"), sys.map())?;

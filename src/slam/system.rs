@@ -75,6 +75,8 @@ pub struct System {
     rng: ChaCha8Rng,
     scene_radius: f32,
     timing: Timing,
+    /// The last frame, kept until a later frame is mapped, for [`System::finish`].
+    pending: Option<Keyframe>,
 }
 
 impl System {
@@ -94,6 +96,7 @@ impl System {
             rng,
             scene_radius: 0.0,
             timing: Timing::default(),
+            pending: None,
         })
     }
 
@@ -256,33 +259,23 @@ impl System {
             labels: labels.cloned(),
         };
         if t % self.cfg.mapping.every == 0 {
+            let (added, stats, pruned) = self.map_at(&current, t > 0)?;
             if t > 0 {
-                res.added = self.densify(&current)?;
+                res.added = added;
             }
-            let pts = sample_points(
-                &current.depth,
-                &self.intr,
-                &current.pose_cw,
-                self.cfg.mapping.overlap_samples,
-            );
-            let ids = select_window(&self.keyframes, &pts, &self.intr, self.cfg.mapping.window);
-            let mut window: Vec<&Keyframe> = ids.iter().map(|&i| &self.keyframes[i]).collect();
-            window.push(&current);
-            res.mapping = Some(map_round(
-                &mut self.map,
-                &self.intr,
-                &window,
-                &self.cfg.mapping,
-                &self.cfg.semantic,
-                &mut self.rng,
-            )?);
-            let max_scale = self.cfg.prune.max_scale_fraction * self.scene_radius;
-            res.pruned = prune(&mut self.map, self.cfg.prune.min_opacity, max_scale);
-            self.map.validate()?;
+            res.mapping = Some(stats);
+            res.pruned = pruned;
         }
         res.keyframe = t % self.cfg.mapping.keyframe_every == 0;
+        let mapped = t % self.cfg.mapping.every == 0;
+        self.pending = None;
         if res.keyframe {
+            if !mapped {
+                self.pending = Some(current.clone());
+            }
             self.keyframes.push(current);
+        } else if !mapped {
+            self.pending = Some(current);
         }
         self.poses_cw.push(res.pose_cw);
         res.num_gaussians = self.map.len();
@@ -292,6 +285,57 @@ impl System {
         self.timing.mapping_seconds += res.mapping_seconds;
         self.timing.total_seconds += start.elapsed().as_secs_f64();
         Ok(res)
+    }
+
+    /// Densify at `current` (when `densify`), map over its keyframe window
+    /// plus `current`, then prune.
+    fn map_at(
+        &mut self,
+        current: &Keyframe,
+        densify: bool,
+    ) -> Result<(usize, MappingStats, PruneStats)> {
+        let added = if densify { self.densify(current)? } else { 0 };
+        let pts = sample_points(
+            &current.depth,
+            &self.intr,
+            &current.pose_cw,
+            self.cfg.mapping.overlap_samples,
+        );
+        let ids = select_window(&self.keyframes, &pts, &self.intr, self.cfg.mapping.window);
+        let mut window: Vec<&Keyframe> = ids.iter().map(|&i| &self.keyframes[i]).collect();
+        window.push(current);
+        let stats = map_round(
+            &mut self.map,
+            &self.intr,
+            &window,
+            &self.cfg.mapping,
+            &self.cfg.semantic,
+            &mut self.rng,
+        )?;
+        let max_scale = self.cfg.prune.max_scale_fraction * self.scene_radius;
+        let pruned = prune(&mut self.map, self.cfg.prune.min_opacity, max_scale);
+        self.map.validate()?;
+        Ok((added, stats, pruned))
+    }
+
+    /// Ends the sequence. When the last frame was not a mapping frame and
+    /// `mapping.final_round` is set, it is densified and mapped once more, so
+    /// content first seen in the last frames is in the final map (with
+    /// `every = 8` up to 7 frames would otherwise never be mapped). Returns
+    /// the statistics of that round, if one ran. Its time counts as mapping.
+    pub fn finish(&mut self) -> Result<Option<(usize, MappingStats, PruneStats)>> {
+        let Some(current) = self.pending.take() else {
+            return Ok(None);
+        };
+        if !self.cfg.mapping.final_round {
+            return Ok(None);
+        }
+        let start = Instant::now();
+        let out = self.map_at(&current, true)?;
+        let dt = start.elapsed().as_secs_f64();
+        self.timing.mapping_seconds += dt;
+        self.timing.total_seconds += dt;
+        Ok(Some(out))
     }
 
     /// Adds Gaussians at the pixels [`densify_mask`] selects, seen from the
