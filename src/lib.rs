@@ -19,6 +19,7 @@ pub mod loss;
 pub mod map;
 pub mod optim;
 pub mod render;
+mod serde_util;
 pub mod slam;
 
 pub use error::{Error, Result};

@@ -51,16 +51,21 @@ pub struct SemanticConfig {
     /// CAUW on: `C = 1 / (1 + γV)`; off: `C = 1`.
     pub cauw: bool,
     /// VCSU bandwidth σ_vis, metres (> 0).
+    #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub sigma_vis: f32,
     /// Blend β ∈ [0, 1] between reliability-weighted and uniform CE.
+    #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub beta: f32,
     /// CAUW sensitivity γ, 1/m² (≥ 0).
+    #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub gamma: f32,
     /// Weight λ_edge of the SCEA term (≥ 0).
+    #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub lambda_edge: f32,
     /// SCEA tolerance τ_d on the normalised depth edge `Ê_D ∈ [0, 1]` (≥ 0).
     /// Not given by the paper; 0.1 = "under 10 % of the strongest depth edge
     /// of the view counts as no geometric support".
+    #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub tau_d: f32,
     /// Treat `ρ` as a constant weight (no gradient into depth / depth²
     /// through `M_vis` and `C`). Default true: ρ says how much to trust the
@@ -76,6 +81,7 @@ pub struct SemanticConfig {
     pub missing_depth: MissingDepth,
     /// ε in `E = sqrt(Gx² + Gy² + ε)` (> 0): makes the magnitude smooth at
     /// `Gx = Gy = 0`, where its gradient is then exactly 0.
+    #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub edge_eps: f32,
 }
 

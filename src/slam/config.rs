@@ -42,8 +42,10 @@ pub struct MapConfig {
     /// Seed / densify one Gaussian every `stride` pixels in x and y.
     pub stride: usize,
     /// Logit given to the labelled class of a new Gaussian (others 0).
+    #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub label_logit: f32,
     /// Opacity logit of a new Gaussian (0 → opacity 0.5).
+    #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub opacity_logit: f32,
 }
 
@@ -75,6 +77,7 @@ pub struct TrackingConfig {
     /// Weight of `Σ|I_obs − I|`.
     pub weight_color: f64,
     /// Pixels enter the loss only where the rendered silhouette exceeds this.
+    #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub silhouette_threshold: f32,
     /// Constant-velocity initialisation (else: copy the previous pose).
     pub constant_velocity: bool,
@@ -155,8 +158,10 @@ impl Default for MappingConfig {
 #[serde(default, deny_unknown_fields)]
 pub struct DensifyConfig {
     /// Add where the rendered silhouette is below this.
+    #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub silhouette_threshold: f32,
     /// ... or where `D > D_obs` and `|D_obs − D| > factor · median(|D_obs − D|)`.
+    #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub depth_error_factor: f32,
 }
 
@@ -173,10 +178,13 @@ impl Default for DensifyConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PruneConfig {
+    #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub min_opacity: f32,
     /// Remove Gaussians whose largest scale exceeds this × scene radius.
+    #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub max_scale_fraction: f32,
     /// Scene radius = max depth of frame 0 / this (Replica 3, TUM 2).
+    #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub scene_radius_divisor: f32,
 }
 
@@ -542,6 +550,16 @@ impl SlamConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn resolved_toml_shows_short_floats_and_round_trips() {
+        let c = SlamConfig::default();
+        let text = c.to_toml().unwrap();
+        assert!(text.contains("silhouette_threshold = 0.99\n"), "{text}");
+        assert!(text.contains("sigma_vis = 0.05\n"), "{text}");
+        let back: SlamConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, c);
+    }
 
     #[test]
     fn defaults_are_the_spec_constants() {
