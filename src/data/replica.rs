@@ -266,12 +266,7 @@ pub fn open(cfg: &DatasetConfig) -> Result<Sequence> {
         })
         .collect();
     Ok(Sequence {
-        name: format!(
-            "replica:{}",
-            root.file_name()
-                .map(|s| s.to_string_lossy())
-                .unwrap_or_default()
-        ),
+        name: Sequence::name_for("replica", root),
         root: root.clone(),
         frames,
         total,

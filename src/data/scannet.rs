@@ -204,12 +204,7 @@ pub fn open(cfg: &DatasetConfig) -> Result<Sequence> {
         ));
     }
     Ok(Sequence {
-        name: format!(
-            "scannet:{}",
-            root.file_name()
-                .map(|s| s.to_string_lossy())
-                .unwrap_or_default()
-        ),
+        name: Sequence::name_for("scannet", root),
         root: root.clone(),
         frames,
         total,

@@ -116,6 +116,15 @@ pub fn intrinsics_for(
 }
 
 impl Sequence {
+    /// Log name `layout:folder` of a sequence rooted at `root`.
+    pub(crate) fn name_for(layout: &str, root: &Path) -> String {
+        let folder = root
+            .file_name()
+            .map(|s| s.to_string_lossy())
+            .unwrap_or_default();
+        format!("{layout}:{folder}")
+    }
+
     /// The text [`super::open`] prints.
     pub fn describe(&self) -> String {
         let k = &self.native;

@@ -157,12 +157,7 @@ pub fn open(cfg: &DatasetConfig) -> Result<Sequence> {
         }
     )];
     Ok(Sequence {
-        name: format!(
-            "tum:{}",
-            root.file_name()
-                .map(|s| s.to_string_lossy())
-                .unwrap_or_default()
-        ),
+        name: Sequence::name_for("tum", root),
         root: root.clone(),
         frames,
         total,
