@@ -1,0 +1,158 @@
+//! Diagnostic: how well do the VCS reliability weights separate WRONG input
+//! labels from right ones on a corrupted synthetic scene, and how far does
+//! the map's own label disagree with the clean labels as the run goes on?
+//!
+//! ```text
+//! cargo run --release --example label_weights -- CONFIG FRAMES [key=value ...]
+//! cargo run --release --example label_weights -- configs/room0.toml 17 \
+//!     'dataset.path="data/room0_corrupt"' 'generate="configs/synth/room0_corrupt.toml"' \
+//!     'dataset.resize=[160,120]'
+//! ```
+//!
+//! After each `process`, the map is rendered at the estimated pose and the
+//! objective's per-pixel maps are computed against the frame's INPUT labels.
+//! Statistics run over pixels with an input label, a clean label and sensor
+//! depth; a label is "wrong" where input ≠ clean. The same statistics are
+//! also given for ρ computed from the silhouette-normalised ray distribution
+//! (`D/S`, `D2/S`), which SPEC's unnormalised convention does not use.
+
+use anyhow::{Context, bail};
+use vcs_slam::eval::auroc::auroc;
+use vcs_slam::loss::semantic::{SemanticInputs, semantic_loss};
+use vcs_slam::slam::export::argmax_labels;
+use vcs_slam::slam::run::ensure_dataset;
+use vcs_slam::slam::{SlamConfig, System};
+
+/// Sums over right (index 0) and wrong (index 1) input labels.
+#[derive(Default)]
+struct Split {
+    n: [usize; 2],
+    weight: [f64; 2],
+    rho: [f64; 2],
+    m_vis: [f64; 2],
+    conf: [f64; 2],
+    weight_norm: [f64; 2],
+}
+
+impl Split {
+    fn mean(&self, v: &[f64; 2], k: usize) -> f64 {
+        v[k] / self.n[k].max(1) as f64
+    }
+}
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    if args.len() < 3 {
+        bail!("usage: label_weights CONFIG FRAMES [key=value ...]");
+    }
+    let cfg_path = std::path::PathBuf::from(&args[1]);
+    let frames: usize = args[2]
+        .parse()
+        .with_context(|| format!("FRAMES must be a count, got {:?}", args[2]))?;
+    let cfg = SlamConfig::resolve(Some(&cfg_path), None, &args[3..])?;
+    ensure_dataset(&cfg)?;
+    let ds = vcs_slam::data::open(&cfg.dataset)?;
+    let mut sys = System::new(cfg.clone(), ds.intrinsics(), ds.num_classes().unwrap_or(0))?;
+    let sc = &cfg.semantic;
+    let beta = sc.beta as f64;
+    let mut all = Split::default();
+    let (mut scores, mut scores_norm, mut wrong) = (Vec::new(), Vec::new(), Vec::new());
+    println!("frame  wrong%  rho(right) rho(wrong)  map≠clean%  map=wrong-input%");
+    for t in 0..frames.min(ds.len()) {
+        let f = ds.frame(t)?;
+        sys.process(&f)?;
+        let out = sys.render(&sys.trajectory_cw()[t])?;
+        let (Some(labels), Some(clean)) = (f.labels.as_ref(), f.eval_labels.as_ref()) else {
+            bail!("frame {t} has no input or no clean labels");
+        };
+        let (Some(logits), Some(depth), Some(depth2), Some(sil)) = (
+            out.semantics.as_ref(),
+            out.depth.as_ref(),
+            out.depth2.as_ref(),
+            out.silhouette.as_ref(),
+        ) else {
+            bail!("the render lacks a channel (the map has C = 0?)");
+        };
+        let maps = semantic_loss(
+            &SemanticInputs {
+                logits,
+                depth,
+                depth2,
+                sensor_depth: &f.depth,
+                labels,
+            },
+            sc,
+            true,
+        )?
+        .maps
+        .context("semantic_loss returned no maps")?;
+        let pred = argmax_labels(logits);
+        let mut fr = Split::default();
+        let (mut map_bad, mut map_copy) = (0usize, 0usize);
+        for p in 0..labels.data.len() {
+            let (li, lc, d_obs) = (labels.data[p], clean.data[p], f.depth.data[p] as f64);
+            if li == 0 || lc == 0 || d_obs <= 0.0 {
+                continue;
+            }
+            let k = (li != lc) as usize;
+            let rho = maps.rho.data[p] as f64;
+            // ρ of the normalised ray distribution, same σ_vis, γ, floor.
+            let s = sil.data[p] as f64;
+            let (dn, d2n) = if s > 1e-6 {
+                (depth.data[p] as f64 / s, depth2.data[p] as f64 / s)
+            } else {
+                (0.0, 0.0)
+            };
+            let r = dn - d_obs;
+            let m_n = (-r * r / (2.0 * (sc.sigma_vis as f64).powi(2))).exp();
+            let c_n = 1.0 / (1.0 + sc.gamma as f64 * (d2n - dn * dn).max(1e-8));
+            let rho_n = m_n * c_n;
+            for acc in [&mut fr, &mut all] {
+                acc.n[k] += 1;
+                acc.rho[k] += rho;
+                acc.weight[k] += 1.0 - beta * (1.0 - rho);
+                acc.m_vis[k] += maps.m_vis.data[p] as f64;
+                acc.conf[k] += maps.confidence.data[p] as f64;
+                acc.weight_norm[k] += 1.0 - beta * (1.0 - rho_n);
+            }
+            if pred.data[p] != lc {
+                map_bad += 1;
+                map_copy += (pred.data[p] == li) as usize;
+            }
+            scores.push(1.0 - rho as f32);
+            scores_norm.push(1.0 - rho_n as f32);
+            wrong.push(k == 1);
+        }
+        let nl = (fr.n[0] + fr.n[1]).max(1) as f64;
+        println!(
+            "{t:5}  {:6.2}  {:10.3} {:10.3}  {:10.2}  {:16.2}",
+            100.0 * fr.n[1] as f64 / nl,
+            fr.mean(&fr.rho, 0),
+            fr.mean(&fr.rho, 1),
+            100.0 * map_bad as f64 / nl,
+            100.0 * map_copy as f64 / nl,
+        );
+    }
+    let a = auroc(&scores, &wrong)?;
+    let an = auroc(&scores_norm, &wrong)?;
+    println!(
+        "wrong input labels: {:.2}% of {} pixels",
+        100.0 * all.n[1] as f64 / (all.n[0] + all.n[1]).max(1) as f64,
+        all.n[0] + all.n[1]
+    );
+    println!("                         right   wrong");
+    for (name, v) in [
+        ("M_vis", &all.m_vis),
+        ("C (CAUW)", &all.conf),
+        ("rho", &all.rho),
+        ("CE weight 1-β(1-ρ)", &all.weight),
+        ("CE weight, normalised", &all.weight_norm),
+    ] {
+        println!("{name:22} {:7.4} {:7.4}", all.mean(v, 0), all.mean(v, 1));
+    }
+    println!(
+        "AUROC of 1-ρ for detecting a wrong label: {:.4} (normalised ray: {:.4})",
+        a.auroc, an.auroc
+    );
+    Ok(())
+}
