@@ -23,6 +23,46 @@ use vcs_slam::slam::export::argmax_labels;
 use vcs_slam::slam::run::ensure_dataset;
 use vcs_slam::slam::{SlamConfig, System};
 
+/// Pixels within this many pixels (Chebyshev) of a sensor-depth edge count
+/// as "near a depth edge", where occlusion bleeding puts its wrong labels.
+const NEAR_PX: usize = 3;
+/// Sensor-depth jump between 4-neighbours that makes an edge, metres (the
+/// generator's `corruption.edge_threshold`).
+const EDGE_JUMP_M: f32 = 0.05;
+
+/// Sensor pixels within [`NEAR_PX`] of a depth discontinuity.
+fn near_depth_edge(depth: &vcs_slam::Image) -> Vec<bool> {
+    let (w, h) = (depth.width, depth.height);
+    let d = &depth.data;
+    let mut m = vec![false; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let p = y * w + x;
+            let jump = |q: usize| d[p] > 0.0 && d[q] > 0.0 && (d[p] - d[q]).abs() > EDGE_JUMP_M;
+            if (x + 1 < w && jump(p + 1)) || (y + 1 < h && jump(p + w)) {
+                m[p] = true;
+                if x + 1 < w {
+                    m[p + 1] = true;
+                }
+                if y + 1 < h {
+                    m[p + w] = true;
+                }
+            }
+        }
+    }
+    for _ in 0..NEAR_PX {
+        let prev = m.clone();
+        for y in 0..h {
+            for x in 0..w {
+                let any = (y.saturating_sub(1)..(y + 2).min(h))
+                    .any(|yy| (x.saturating_sub(1)..(x + 2).min(w)).any(|xx| prev[yy * w + xx]));
+                m[y * w + x] = any;
+            }
+        }
+    }
+    m
+}
+
 /// Sums over right (index 0) and wrong (index 1) input labels.
 #[derive(Default)]
 struct Split {
@@ -56,6 +96,8 @@ fn main() -> anyhow::Result<()> {
     let sc = &cfg.semantic;
     let beta = sc.beta as f64;
     let mut all = Split::default();
+    // The same split for pixels near a depth edge [0] and away from one [1].
+    let mut by_edge = [Split::default(), Split::default()];
     let (mut scores, mut scores_norm, mut wrong) = (Vec::new(), Vec::new(), Vec::new());
     println!("frame  wrong%  rho(right) rho(wrong)  map≠clean%  map=wrong-input%");
     for t in 0..frames.min(ds.len()) {
@@ -87,9 +129,10 @@ fn main() -> anyhow::Result<()> {
         .maps
         .context("semantic_loss returned no maps")?;
         let pred = argmax_labels(logits);
+        let near = near_depth_edge(&f.depth);
         let mut fr = Split::default();
         let (mut map_bad, mut map_copy) = (0usize, 0usize);
-        for p in 0..labels.data.len() {
+        for (p, &is_near) in near.iter().enumerate() {
             let (li, lc, d_obs) = (labels.data[p], clean.data[p], f.depth.data[p] as f64);
             if li == 0 || lc == 0 || d_obs <= 0.0 {
                 continue;
@@ -107,7 +150,8 @@ fn main() -> anyhow::Result<()> {
             let m_n = (-r * r / (2.0 * (sc.sigma_vis as f64).powi(2))).exp();
             let c_n = 1.0 / (1.0 + sc.gamma as f64 * (d2n - dn * dn).max(1e-8));
             let rho_n = m_n * c_n;
-            for acc in [&mut fr, &mut all] {
+            let e = (!is_near) as usize;
+            for acc in [&mut fr, &mut all, &mut by_edge[e]] {
                 acc.n[k] += 1;
                 acc.rho[k] += rho;
                 acc.weight[k] += 1.0 - beta * (1.0 - rho);
@@ -149,6 +193,18 @@ fn main() -> anyhow::Result<()> {
         ("CE weight, normalised", &all.weight_norm),
     ] {
         println!("{name:22} {:7.4} {:7.4}", all.mean(v, 0), all.mean(v, 1));
+    }
+    for (name, sp) in [
+        ("near a depth edge", &by_edge[0]),
+        ("away from depth edges", &by_edge[1]),
+    ] {
+        println!(
+            "{name:22} wrong {:5.2}% of {:7} px · ρ right {:.4} wrong {:.4}",
+            100.0 * sp.n[1] as f64 / (sp.n[0] + sp.n[1]).max(1) as f64,
+            sp.n[0] + sp.n[1],
+            sp.mean(&sp.rho, 0),
+            sp.mean(&sp.rho, 1)
+        );
     }
     println!(
         "AUROC of 1-ρ for detecting a wrong label: {:.4} (normalised ray: {:.4})",
