@@ -183,13 +183,19 @@ fn cpu_seconds() -> f64 {
     (tick(11) + tick(12)) / 100.0
 }
 
-/// Median-of-5 stage breakdown, printed once per case.
+/// Median-of-N stage breakdown (`RASTER_BENCH_REPS`, default 5), printed
+/// once per case, with the fastest run's stages next to it.
 fn breakdown(cs: &[Case]) {
+    let reps: usize = std::env::var("RASTER_BENCH_REPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(5)
+        .max(1);
     for cs in cs {
         let mut rows = Vec::new();
         let cpu0 = cpu_seconds();
         let wall0 = std::time::Instant::now();
-        for _ in 0..5 {
+        for _ in 0..reps {
             let t = std::time::Instant::now();
             let (out, saved) = render(&cs.map, &cs.k, &Pose::IDENTITY, &cs.req).unwrap();
             let fwd = t.elapsed().as_secs_f64();
@@ -209,10 +215,24 @@ fn breakdown(cs: &[Case]) {
                 saved.visible(),
             ));
         }
-        let cpu = (cpu_seconds() - cpu0) / 5.0;
-        let wall = wall0.elapsed().as_secs_f64() / 5.0;
+        let cpu = (cpu_seconds() - cpu0) / reps as f64;
+        let wall = wall0.elapsed().as_secs_f64() / reps as f64;
         rows.sort_by(|a, b| (a.0 + a.1).partial_cmp(&(b.0 + b.1)).unwrap());
-        let (fwd, bwd, ft, bt, blends, inst, vis) = rows[2];
+        let (f0, b0, ft0, bt0, ..) = rows[0];
+        eprintln!(
+            "{} fastest of {reps}: forward {:.1} ms (project {:.1}, bin+pack {:.1}, raster {:.1}) | \
+             backward {:.1} ms (tiles {:.1}, reduce+project {:.1}) | total {:.1} ms",
+            cs.name,
+            f0 * 1e3,
+            ft0.project * 1e3,
+            ft0.bin * 1e3,
+            ft0.raster * 1e3,
+            b0 * 1e3,
+            bt0.raster * 1e3,
+            bt0.project * 1e3,
+            (f0 + b0) * 1e3
+        );
+        let (fwd, bwd, ft, bt, blends, inst, vis) = rows[reps / 2];
         eprintln!(
             "{}: {} Gaussians, {vis} visible, {inst} tile instances, {blends} blends | forward {:.1} ms \
              (project {:.1}, bin+pack {:.1}, raster {:.1}) = {:.0} M blends/s | backward {:.1} ms \

@@ -9,8 +9,8 @@
 
 use super::bin::{TILE, TILE_PIXELS};
 use super::forward::{
-    ALPHA_MAX, FEAT_BLOCK, LANES, PADDED_PIXELS, R_STRIDE, R_Y0, R_Y1, ROW, Span, SplatRec,
-    alpha_row, rec_row,
+    ALPHA_MAX, FEAT_BLOCK, LANES, PADDED_PIXELS, PREFETCH_AHEAD, R_STRIDE, R_Y0, R_Y1, ROW, Span,
+    SplatRec, alpha_row, prefetch, rec_row,
 };
 
 /// Gradient record of one splat instance: ∂L/∂(px, py, Qa, Qb, Qc, o), then
@@ -105,6 +105,11 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
         let span = Span::new(&sp, ox);
         let row = rec_row(rec);
         let feat = &feats[row * nfp..(row + 1) * nfp];
+        // Back to front: fetch the feature row of an earlier splat ahead.
+        if k >= PREFETCH_AHEAD {
+            let r = rec_row(&records[(k - PREFETCH_AHEAD) * R_STRIDE..]);
+            prefetch(&feats[r * nfp..(r + 1) * nfp]);
+        }
         for (d, &fi) in fa.iter_mut().zip(active) {
             *d = feat[fi];
         }

@@ -54,6 +54,26 @@ pub(crate) fn rec_row(rec: &[f32]) -> usize {
     rec[R_ROW].to_bits() as usize
 }
 
+/// How many splats ahead the tile loops prefetch feature rows.
+pub(crate) const PREFETCH_AHEAD: usize = 4;
+
+/// Asks the CPU to start loading `s` into cache (a hint: no effect on
+/// results, a no-op off x86-64).
+#[inline(always)]
+pub(crate) fn prefetch(s: &[f32]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        // One hint per 64-byte line, plus the last element's line.
+        for j in (0..s.len()).step_by(16).chain(s.len().checked_sub(1)) {
+            // SAFETY: prefetching never faults; the address is in bounds.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(s.as_ptr().add(j) as *const i8) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = s;
+}
+
 pub(crate) const ALPHA_MAX: f32 = 0.99;
 pub(crate) const ALPHA_MIN: f32 = 1.0 / 255.0;
 pub(crate) const T_MIN: f32 = 1e-4;
@@ -300,6 +320,12 @@ fn render_tile_impl(
         let span = Span::new(&sp, ox);
         let row = rec_row(rec);
         let feat = &feats[row * nfp..(row + 1) * nfp];
+        // Feature rows are in Gaussian order, records in depth order: fetch
+        // a later splat's row now so its cache miss overlaps this splat.
+        if k + PREFETCH_AHEAD < nrec {
+            let r = rec_row(&records[(k + PREFETCH_AHEAD) * R_STRIDE..]);
+            prefetch(&feats[r * nfp..(r + 1) * nfp]);
+        }
         let kk = (k + 1) as f32;
         for y in y0..=y1 {
             let Some((c0, c1)) = span.cols(&sp, ox, y) else {
@@ -311,22 +337,28 @@ fn render_tile_impl(
                 let tr: &mut [f32; LANES] = (&mut t[q..q + LANES]).try_into().unwrap();
                 let sr: &mut [f32; LANES] = (&mut t_stop[q..q + LANES]).try_into().unwrap();
                 let lr: &mut [f32; LANES] = (&mut last[q..q + LANES]).try_into().unwrap();
-                let mut mask = 0u32;
+                // Branch-free lane logic on bit masks, so it compiles to
+                // vector compares and selects (exact: no arithmetic changes).
+                let mut blend_m = [0u32; LANES];
                 for l in 0..LANES {
                     // a = 0 (skipped) or tt = 0 (finished) give w = 0 and leave
                     // the pixel as it is; a non-finished pixel has tt ≥ 1e-4.
                     let tt = tr[l];
                     let w = alpha[l] * tt;
                     let nt = tt * (1.0 - alpha[l]);
-                    let keep = nt >= T_MIN;
-                    let hit = w > 0.0;
+                    let keep = ((nt >= T_MIN) as u32).wrapping_neg();
+                    let hit = ((w > 0.0) as u32).wrapping_neg();
                     let stop = hit & !keep;
                     let blend = hit & keep;
-                    wrow[l] = if keep { w } else { 0.0 };
-                    tr[l] = if keep { nt } else { 0.0 };
-                    sr[l] = if stop { tt } else { sr[l] };
-                    lr[l] = if blend { kk } else { lr[l] };
-                    mask |= (blend as u32) << l;
+                    wrow[l] = f32::from_bits(w.to_bits() & keep);
+                    tr[l] = f32::from_bits(nt.to_bits() & keep);
+                    sr[l] = f32::from_bits((tt.to_bits() & stop) | (sr[l].to_bits() & !stop));
+                    lr[l] = f32::from_bits((kk.to_bits() & blend) | (lr[l].to_bits() & !blend));
+                    blend_m[l] = blend;
+                }
+                let mut mask = 0u32;
+                for (l, &b) in blend_m.iter().enumerate() {
+                    mask |= (b & 1) << l;
                 }
                 blends += mask.count_ones() as u64;
                 // Per blended pixel, its channels are contiguous: a few full

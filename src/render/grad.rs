@@ -153,6 +153,15 @@ pub(crate) fn backward(
                 let pos = bins.order[rank] as usize;
                 let id = saved.ids[pos] as usize;
                 sum.iter_mut().for_each(|v| *v = 0.0);
+                // Instances are scattered over the tiles' buffers: fetch a
+                // later splat's records ahead so the misses overlap.
+                let ahead = (rank + forward::PREFETCH_AHEAD).min(nvis - 1);
+                for &slot in
+                    &bins.splat_slots[bins.splat_offsets[ahead]..bins.splat_offsets[ahead + 1]]
+                {
+                    let s = slot as usize * gstride;
+                    forward::prefetch(&inst_grads[s..s + gstride]);
+                }
                 for &slot in
                     &bins.splat_slots[bins.splat_offsets[rank]..bins.splat_offsets[rank + 1]]
                 {
