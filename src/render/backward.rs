@@ -65,8 +65,59 @@ fn hsum(v: &[f32; FEAT_BLOCK]) -> f32 {
     ((v[0] + v[4]) + (v[2] + v[6])) + ((v[1] + v[5]) + (v[3] + v[7]))
 }
 
+/// Per-splat channel scratch in whole 8-channel blocks: a fixed array for
+/// the common small channel counts (so the compiler keeps it in registers
+/// across a splat's pixels), a vector otherwise.
+trait Blocks {
+    fn zeros(nb: usize) -> Self;
+    fn blocks(&self) -> &[[f32; FEAT_BLOCK]];
+    fn blocks_mut(&mut self) -> &mut [[f32; FEAT_BLOCK]];
+}
+
+impl<const N: usize> Blocks for [[f32; FEAT_BLOCK]; N] {
+    #[inline(always)]
+    fn zeros(_: usize) -> Self {
+        [[0.0; FEAT_BLOCK]; N]
+    }
+    #[inline(always)]
+    fn blocks(&self) -> &[[f32; FEAT_BLOCK]] {
+        self
+    }
+    #[inline(always)]
+    fn blocks_mut(&mut self) -> &mut [[f32; FEAT_BLOCK]] {
+        self
+    }
+}
+
+impl Blocks for Vec<[f32; FEAT_BLOCK]> {
+    #[inline(always)]
+    fn zeros(nb: usize) -> Self {
+        vec![[0.0; FEAT_BLOCK]; nb]
+    }
+    #[inline(always)]
+    fn blocks(&self) -> &[[f32; FEAT_BLOCK]] {
+        self
+    }
+    #[inline(always)]
+    fn blocks_mut(&mut self) -> &mut [[f32; FEAT_BLOCK]] {
+        self
+    }
+}
+
 #[inline(always)]
 fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
+    // Same code for every block count; only the scratch type differs.
+    match super::forward::padded(inp.active.len()) / FEAT_BLOCK {
+        1 => tile_kernel::<[[f32; FEAT_BLOCK]; 1]>(inp, out),
+        2 => tile_kernel::<[[f32; FEAT_BLOCK]; 2]>(inp, out),
+        3 => tile_kernel::<[[f32; FEAT_BLOCK]; 3]>(inp, out),
+        4 => tile_kernel::<[[f32; FEAT_BLOCK]; 4]>(inp, out),
+        _ => tile_kernel::<Vec<[f32; FEAT_BLOCK]>>(inp, out),
+    }
+}
+
+#[inline(always)]
+fn tile_kernel<B: Blocks>(inp: &TileIn, out: &mut [f32]) {
     let nact = inp.active.len();
     let nap = super::forward::padded(nact);
     let gstride = G_FEAT + nact;
@@ -91,8 +142,9 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
     let mut gs = [0.0f32; PADDED_PIXELS];
     let kmax = inp.last.iter().copied().max().unwrap_or(0) as usize;
     // Per splat: its active features (padded) and ∂L/∂feature accumulators.
-    let mut fa = vec![0.0f32; nap];
-    let mut dfeat = vec![0.0f32; nap];
+    // Channels past `nact` stay 0 in `fa`, so they add nothing.
+    let mut fa = B::zeros(nap / FEAT_BLOCK);
+    let mut dfeat = B::zeros(nap / FEAT_BLOCK);
     let mut wrow = [0.0f32; LANES];
     let mut alpha = [0.0f32; LANES];
     let mut e = [0.0f32; LANES];
@@ -110,12 +162,16 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
             let r = rec_row(&records[(k - PREFETCH_AHEAD) * R_STRIDE..]);
             prefetch(&feats[r * nfp..(r + 1) * nfp]);
         }
-        for (d, &fi) in fa.iter_mut().zip(active) {
-            *d = feat[fi];
+        let fab = fa.blocks_mut();
+        for (c, &fi) in active.iter().enumerate() {
+            fab[c / FEAT_BLOCK][c % FEAT_BLOCK] = feat[fi];
         }
         let kk = (k + 1) as f32;
         let mut d = [[0.0f32; LANES]; 6];
-        dfeat.iter_mut().for_each(|v| *v = 0.0);
+        dfeat
+            .blocks_mut()
+            .iter_mut()
+            .for_each(|b| *b = [0.0; FEAT_BLOCK]);
         let mut touched = false;
         for y in y0..=y1 {
             let dy = y as f32 - py;
@@ -125,14 +181,23 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
             for cx in (c0..=c1).step_by(LANES) {
                 let q = (y - oy) * ROW + cx;
                 let cx0 = ox + cx;
-                alpha_row(&sp, cx0, y, &mut alpha, &mut e);
                 let lr: &[f32; LANES] = (&lastf[q..q + LANES]).try_into().unwrap();
+                // No pixel of the window blended this splat or a later one:
+                // nothing to do, skip the α evaluation.
+                if !lr.iter().any(|&v| kk <= v) {
+                    continue;
+                }
+                alpha_row(&sp, cx0, y, &mut alpha, &mut e);
                 // Active: blended in the forward (valid and not after the last).
-                let mut mask = 0u32;
+                let mut on_m = [0u32; LANES];
                 for l in 0..LANES {
-                    let on = (alpha[l] > 0.0) & (kk <= lr[l]);
-                    alpha[l] = if on { alpha[l] } else { 0.0 };
-                    mask |= (on as u32) << l;
+                    let on = (((alpha[l] > 0.0) & (kk <= lr[l])) as u32).wrapping_neg();
+                    alpha[l] = f32::from_bits(alpha[l].to_bits() & on);
+                    on_m[l] = on;
+                }
+                let mut mask = 0u32;
+                for (l, &b) in on_m.iter().enumerate() {
+                    mask |= (b & 1) << l;
                 }
                 if mask == 0 {
                     continue;
@@ -157,18 +222,14 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
                     let mut s8 = [0.0f32; FEAT_BLOCK];
                     for ((gb, fb), db) in g[p * nap..(p + 1) * nap]
                         .chunks_exact(FEAT_BLOCK)
-                        .zip(fa.chunks_exact(FEAT_BLOCK))
-                        .zip(dfeat.chunks_exact_mut(FEAT_BLOCK))
+                        .zip(fa.blocks())
+                        .zip(dfeat.blocks_mut())
                     {
                         let gb: &[f32; FEAT_BLOCK] = gb.try_into().unwrap();
-                        let fb: &[f32; FEAT_BLOCK] = fb.try_into().unwrap();
-                        // Through a local copy, so it stays one vector op.
-                        let mut dv: [f32; FEAT_BLOCK] = (&*db).try_into().unwrap();
                         for j in 0..FEAT_BLOCK {
                             s8[j] += gb[j] * fb[j];
-                            dv[j] += w * gb[j];
+                            db[j] += w * gb[j];
                         }
-                        db.copy_from_slice(&dv);
                     }
                     gf[l] = hsum(&s8);
                 }
@@ -203,7 +264,10 @@ fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
         for (q, dq) in d.iter().enumerate() {
             o_rec[q] = dq.iter().sum();
         }
-        o_rec[G_FEAT..].copy_from_slice(&dfeat[..nact]);
+        let db = dfeat.blocks();
+        for (c, v) in o_rec[G_FEAT..].iter_mut().enumerate() {
+            *v = db[c / FEAT_BLOCK][c % FEAT_BLOCK];
+        }
     }
     // Instances after the last contributor of every pixel get zeros.
     for v in out[kmax * gstride..].iter_mut() {

@@ -18,6 +18,8 @@ use std::time::Instant;
 thread_local! {
     /// Per-instance gradient records of the last backward on this thread.
     static INST_SCRATCH: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
+    /// Per-splat projection-backward results of the last backward.
+    static PARAM_SCRATCH: std::cell::RefCell<Vec<ParamGrad>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// One active upstream channel: which record feature it multiplies, and its
@@ -142,9 +144,9 @@ pub(crate) fn backward(
     // the projection backward. Feature sums go straight into one flat buffer
     // (no per-splat allocation).
     let nvis = bins.order.len();
-    let mut dsum = vec![0.0f32; nvis * nact];
-    let per_splat: Vec<ParamGrad> = dsum
-        .par_chunks_mut(nact)
+    let mut dsum = super::pool::take_zeroed(nvis * nact);
+    let mut per_splat = PARAM_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    dsum.par_chunks_mut(nact)
         .with_min_len(256)
         .enumerate()
         .map_init(
@@ -191,7 +193,7 @@ pub(crate) fn backward(
                 project::project_backward(map, id, &cam, &sg)
             },
         )
-        .collect();
+        .collect_into_vec(&mut per_splat);
     if let Some(pg) = result.params.as_mut() {
         let d = map.scale_kind.dim();
         let c = map.num_classes;
@@ -223,6 +225,8 @@ pub(crate) fn backward(
         }
     }
     INST_SCRATCH.with(|c| *c.borrow_mut() = inst_grads);
+    PARAM_SCRATCH.with(|c| *c.borrow_mut() = per_splat);
+    super::pool::give(dsum);
     let t2 = Instant::now();
     Ok((
         result,

@@ -11,6 +11,7 @@ mod bin;
 pub mod camera_file;
 mod forward;
 mod grad;
+mod pool;
 mod project;
 
 pub use bin::TILE;
@@ -172,6 +173,14 @@ pub struct Saved {
     pub(crate) timings: ForwardTimings,
 }
 
+impl Drop for Saved {
+    fn drop(&mut self) {
+        // The two big buffers go back for the next frame's forward.
+        pool::give(std::mem::take(&mut self.records));
+        pool::give(std::mem::take(&mut self.feats));
+    }
+}
+
 impl Saved {
     /// Number of Gaussian–pixel blends the forward performed.
     pub fn blends(&self) -> u64 {
@@ -293,7 +302,7 @@ pub fn render(
 
 /// Packs one record per splat instance, contiguous per tile in depth order.
 fn pack(splats: &[Splat], bins: &Bins) -> Vec<f32> {
-    let mut records = vec![0.0f32; bins.inst_splat.len() * R_STRIDE];
+    let mut records = pool::take_zeroed(bins.inst_splat.len() * R_STRIDE);
     records
         .par_chunks_mut(R_STRIDE)
         .with_min_len(1024)
@@ -325,7 +334,7 @@ fn pack_features(
     splats: &[Splat],
     nfp: usize,
 ) -> Vec<f32> {
-    let mut feats = vec![0.0f32; splats.len() * nfp];
+    let mut feats = pool::take_zeroed(splats.len() * nfp);
     let c = map.num_classes;
     feats
         .par_chunks_mut(nfp)
