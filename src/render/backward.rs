@@ -206,9 +206,13 @@ fn tile_kernel<B: Blocks>(inp: &TileIn, out: &mut [f32]) {
                 let tr: &mut [f32; LANES] = (&mut t[q..q + LANES]).try_into().unwrap();
                 let gsr: &mut [f32; LANES] = (&mut gs[q..q + LANES]).try_into().unwrap();
                 let mut tk = [0.0f32; LANES];
+                let mut inv = [0.0f32; LANES];
                 for l in 0..LANES {
                     let a = alpha[l];
-                    tk[l] = tr[l] / (1.0 - a);
+                    // One division per lane: T before this splat and
+                    // 1/(1 − α) for the ∂L/∂α term below.
+                    inv[l] = 1.0 / (1.0 - a);
+                    tk[l] = tr[l] * inv[l];
                     wrow[l] = if a > 0.0 { a * tk[l] } else { 0.0 };
                 }
                 // Per active pixel, one pass over its contiguous channels:
@@ -238,9 +242,8 @@ fn tile_kernel<B: Blocks>(inp: &TileIn, out: &mut [f32]) {
                     let dx = u0 + l as f32 - px;
                     let a = alpha[l];
                     let on = a > 0.0;
-                    let om = 1.0 - a;
                     let w = wrow[l];
-                    let da = tk[l] * gf[l] - gsr[l] / om;
+                    let da = tk[l] * gf[l] - gsr[l] * inv[l];
                     // No gradient through the 0.99 clamp.
                     let live = on & (o * e[l] < ALPHA_MAX);
                     tr[l] = if on { tk[l] } else { tr[l] };

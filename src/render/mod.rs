@@ -30,6 +30,13 @@ use project::{Cam, Splat};
 use rayon::prelude::*;
 use std::time::Instant;
 
+thread_local! {
+    static PROJ_SCRATCH: std::cell::RefCell<Vec<Option<Splat>>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+    static SPLAT_SCRATCH: std::cell::RefCell<Vec<Splat>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
+
 /// Which output images to produce. Work scales with what is requested.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct RenderRequest {
@@ -233,12 +240,25 @@ pub fn render(
     let t0 = Instant::now();
     let cam = Cam::new(intr, pose_cw);
     let layout = Layout::new(request, map.num_classes);
-    let projected: Vec<(u32, Splat)> = (0..map.len())
+    // Scratch reused across frames on this thread (fresh multi-MB vectors
+    // cost more in page faults than the projection itself).
+    let mut projected = PROJ_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    let mut splats = SPLAT_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    (0..map.len())
         .into_par_iter()
         .with_min_len(1024)
-        .filter_map(|i| project::project(map, i, &cam).map(|s| (i as u32, s)))
-        .collect();
-    let (ids, splats): (Vec<u32>, Vec<Splat>) = projected.into_iter().unzip();
+        .map(|i| project::project(map, i, &cam))
+        .collect_into_vec(&mut projected);
+    let nvis = projected.iter().filter(|s| s.is_some()).count();
+    let mut ids = Vec::with_capacity(nvis);
+    splats.clear();
+    splats.reserve(nvis);
+    for (i, s) in projected.iter().enumerate() {
+        if let Some(s) = s {
+            ids.push(i as u32);
+            splats.push(*s);
+        }
+    }
     let t1 = Instant::now();
     let (w, h) = (intr.width, intr.height);
     let bins = bin::bin(&splats, w, h);
@@ -277,6 +297,8 @@ pub fn render(
         }
     }
     let out = write_outputs(&outs, &bins, &layout, nfp, w, h);
+    PROJ_SCRATCH.with(|c| *c.borrow_mut() = projected);
+    SPLAT_SCRATCH.with(|c| *c.borrow_mut() = splats);
     let t3 = Instant::now();
     let saved = Saved {
         intr: Some(*intr),
