@@ -184,7 +184,10 @@ impl Span {
             return None;
         }
         // σ(dx) ≤ τ ⇔ |dx − dx*| ≤ sqrt(2(τ − σmin)/Qa), dx* = −Qb dy / Qa.
-        let half = (2.0 * (self.tau - smin) * self.inv_qa).sqrt() + 1.0;
+        // The f32 rounding of the centre and half-width is below 1e-3 px for
+        // any image under ~10k px; the margin covers it many times over
+        // (a whole pixel made a third of the rows one window too wide).
+        let half = (2.0 * (self.tau - smin) * self.inv_qa).sqrt() + 0.25;
         let c = s.px - s.qb * dy * self.inv_qa;
         let lo = (c - half).ceil();
         let hi = (c + half).floor();
