@@ -9,8 +9,8 @@
 
 use super::bin::{TILE, TILE_PIXELS};
 use super::forward::{
-    ALPHA_MAX, FEAT_BLOCK, LANES, PADDED_PIXELS, PREFETCH_AHEAD, R_STRIDE, R_Y0, R_Y1, ROW, Span,
-    SplatRec, alpha_row, prefetch, rec_row,
+    ALPHA_MAX, FEAT_BLOCK, LANES, MAX_WINS, PADDED_PIXELS, PREFETCH_AHEAD, R_STRIDE, R_Y0, R_Y1,
+    ROW, Span, SplatRec, Win, alpha_win, load_win, prefetch, rec_row, store_win, win_xy, windows,
 };
 
 /// Gradient record of one splat instance: ∂L/∂(px, py, Qa, Qb, Qc, o), then
@@ -148,10 +148,11 @@ fn tile_kernel<B: Blocks>(inp: &TileIn, out: &mut [f32]) {
     let mut wrow = [0.0f32; LANES];
     let mut alpha = [0.0f32; LANES];
     let mut e = [0.0f32; LANES];
+    let mut wins = [Win::row(0, 0); MAX_WINS];
     for k in (0..kmax).rev() {
         let rec = &records[k * R_STRIDE..(k + 1) * R_STRIDE];
         let sp = SplatRec::read(rec);
-        let (px, py, qa, qb, qc, o) = (sp.px, sp.py, sp.qa, sp.qb, sp.qc, sp.o);
+        let (qa, qb, qc, o) = (sp.qa, sp.qb, sp.qc, sp.o);
         let y0 = (rec[R_Y0] as usize).max(oy);
         let y1 = (rec[R_Y1] as usize).min(oy + TILE - 1);
         let span = Span::new(&sp, ox);
@@ -173,91 +174,87 @@ fn tile_kernel<B: Blocks>(inp: &TileIn, out: &mut [f32]) {
             .iter_mut()
             .for_each(|b| *b = [0.0; FEAT_BLOCK]);
         let mut touched = false;
-        for y in y0..=y1 {
-            let dy = y as f32 - py;
-            let Some((c0, c1)) = span.cols(&sp, ox, y) else {
+        let nw = windows(&span, &sp, ox, y0, y1, &mut wins);
+        for win in &wins[..nw] {
+            let qw = win.q(oy);
+            let lr = load_win(&lastf, qw);
+            // No pixel of the window blended this splat or a later one:
+            // nothing to do, skip the α evaluation.
+            if !lr.iter().any(|&v| kk <= v) {
                 continue;
-            };
-            for cx in (c0..=c1).step_by(LANES) {
-                let q = (y - oy) * ROW + cx;
-                let cx0 = ox + cx;
-                let lr: &[f32; LANES] = (&lastf[q..q + LANES]).try_into().unwrap();
-                // No pixel of the window blended this splat or a later one:
-                // nothing to do, skip the α evaluation.
-                if !lr.iter().any(|&v| kk <= v) {
-                    continue;
-                }
-                alpha_row(&sp, cx0, y, &mut alpha, &mut e);
-                // Active: blended in the forward (valid and not after the last).
-                let mut on_m = [0u32; LANES];
-                for l in 0..LANES {
-                    let on = (((alpha[l] > 0.0) & (kk <= lr[l])) as u32).wrapping_neg();
-                    alpha[l] = f32::from_bits(alpha[l].to_bits() & on);
-                    on_m[l] = on;
-                }
-                let mut mask = 0u32;
-                for (l, &b) in on_m.iter().enumerate() {
-                    mask |= (b & 1) << l;
-                }
-                if mask == 0 {
-                    continue;
-                }
-                touched = true;
-                let tr: &mut [f32; LANES] = (&mut t[q..q + LANES]).try_into().unwrap();
-                let gsr: &mut [f32; LANES] = (&mut gs[q..q + LANES]).try_into().unwrap();
-                let mut tk = [0.0f32; LANES];
-                let mut inv = [0.0f32; LANES];
-                for l in 0..LANES {
-                    let a = alpha[l];
-                    // One division per lane: T before this splat and
-                    // 1/(1 − α) for the ∂L/∂α term below.
-                    inv[l] = 1.0 / (1.0 - a);
-                    tk[l] = tr[l] * inv[l];
-                    wrow[l] = if a > 0.0 { a * tk[l] } else { 0.0 };
-                }
-                // Per active pixel, one pass over its contiguous channels:
-                // G·f for ∂L/∂α and w·G for ∂L/∂f (inactive lanes keep gf = 0).
-                let mut gf = [0.0f32; LANES];
-                while mask != 0 {
-                    let l = mask.trailing_zeros() as usize;
-                    mask &= mask - 1;
-                    let p = (y - oy) * TILE + cx + l;
-                    let w = wrow[l];
-                    let mut s8 = [0.0f32; FEAT_BLOCK];
-                    for ((gb, fb), db) in g[p * nap..(p + 1) * nap]
-                        .chunks_exact(FEAT_BLOCK)
-                        .zip(fa.blocks())
-                        .zip(dfeat.blocks_mut())
-                    {
-                        let gb: &[f32; FEAT_BLOCK] = gb.try_into().unwrap();
-                        for j in 0..FEAT_BLOCK {
-                            s8[j] += gb[j] * fb[j];
-                            db[j] += w * gb[j];
-                        }
-                    }
-                    gf[l] = hsum(&s8);
-                }
-                let u0 = cx0 as f32;
-                for l in 0..LANES {
-                    let dx = u0 + l as f32 - px;
-                    let a = alpha[l];
-                    let on = a > 0.0;
-                    let w = wrow[l];
-                    let da = tk[l] * gf[l] - gsr[l] * inv[l];
-                    // No gradient through the 0.99 clamp.
-                    let live = on & (o * e[l] < ALPHA_MAX);
-                    tr[l] = if on { tk[l] } else { tr[l] };
-                    gsr[l] += w * gf[l];
-                    let da = if live { da } else { 0.0 };
-                    let ds = -a * da;
-                    d[0][l] += -ds * (qa * dx + qb * dy);
-                    d[1][l] += -ds * (qc * dy + qb * dx);
-                    d[2][l] += ds * 0.5 * dx * dx;
-                    d[3][l] += ds * dx * dy;
-                    d[4][l] += ds * 0.5 * dy * dy;
-                    d[5][l] += e[l] * da;
-                }
             }
+            let (u, dx, dy) = win_xy(&sp, ox, &win);
+            alpha_win(&sp, &u, &dx, &dy, &mut alpha, &mut e);
+            // Active: blended in the forward (valid and not after the last).
+            let mut on_m = [0u32; LANES];
+            for l in 0..LANES {
+                let on = (((alpha[l] > 0.0) & (kk <= lr[l])) as u32).wrapping_neg();
+                alpha[l] = f32::from_bits(alpha[l].to_bits() & on);
+                on_m[l] = on;
+            }
+            let mut mask = 0u32;
+            for (l, &b) in on_m.iter().enumerate() {
+                mask |= (b & 1) << l;
+            }
+            if mask == 0 {
+                continue;
+            }
+            touched = true;
+            let mut tr = load_win(&t, qw);
+            let mut gsr = load_win(&gs, qw);
+            let mut tk = [0.0f32; LANES];
+            let mut inv = [0.0f32; LANES];
+            for l in 0..LANES {
+                let a = alpha[l];
+                // One division per lane: T before this splat and
+                // 1/(1 − α) for the ∂L/∂α term below.
+                inv[l] = 1.0 / (1.0 - a);
+                tk[l] = tr[l] * inv[l];
+                wrow[l] = if a > 0.0 { a * tk[l] } else { 0.0 };
+            }
+            // Per active pixel, one pass over its contiguous channels:
+            // G·f for ∂L/∂α and w·G for ∂L/∂f (inactive lanes keep gf = 0).
+            let mut gf = [0.0f32; LANES];
+            while mask != 0 {
+                let l = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let p = win.pixel(oy, l);
+                let w = wrow[l];
+                let mut s8 = [0.0f32; FEAT_BLOCK];
+                for ((gb, fb), db) in g[p * nap..(p + 1) * nap]
+                    .chunks_exact(FEAT_BLOCK)
+                    .zip(fa.blocks())
+                    .zip(dfeat.blocks_mut())
+                {
+                    let gb: &[f32; FEAT_BLOCK] = gb.try_into().unwrap();
+                    for j in 0..FEAT_BLOCK {
+                        s8[j] += gb[j] * fb[j];
+                        db[j] += w * gb[j];
+                    }
+                }
+                gf[l] = hsum(&s8);
+            }
+            for l in 0..LANES {
+                let (dx, dy) = (dx[l], dy[l]);
+                let a = alpha[l];
+                let on = a > 0.0;
+                let w = wrow[l];
+                let da = tk[l] * gf[l] - gsr[l] * inv[l];
+                // No gradient through the 0.99 clamp.
+                let live = on & (o * e[l] < ALPHA_MAX);
+                tr[l] = if on { tk[l] } else { tr[l] };
+                gsr[l] += w * gf[l];
+                let da = if live { da } else { 0.0 };
+                let ds = -a * da;
+                d[0][l] += -ds * (qa * dx + qb * dy);
+                d[1][l] += -ds * (qc * dy + qb * dx);
+                d[2][l] += ds * 0.5 * dx * dx;
+                d[3][l] += ds * dx * dy;
+                d[4][l] += ds * 0.5 * dy * dy;
+                d[5][l] += e[l] * da;
+            }
+            store_win(&mut t, qw, &tr);
+            store_win(&mut gs, qw, &gsr);
         }
         let o_rec = &mut out[k * gstride..(k + 1) * gstride];
         if !touched {

@@ -148,7 +148,7 @@ pub(crate) const PADDED_PIXELS: usize = TILE * ROW;
 
 /// Per-splat bounds of the region where α ≥ 1/255 is possible, used to skip
 /// rows and chunks that no pixel of could pass (pure work saving: the
-/// per-pixel tests of [`alpha_row`] still decide).
+/// per-pixel tests of [`alpha_win`] still decide).
 #[derive(Clone, Copy)]
 pub(crate) struct Span {
     /// σ threshold ln(255·o), with slack far above f32 rounding.
@@ -207,30 +207,176 @@ impl Span {
     }
 }
 
-/// α of one splat for `LANES` pixels of a tile row starting at pixel column
-/// `ox`, row `y`: `alpha[l]` is 0 where the pixel is skipped (outside the
-/// pixel box, σ < 0, α < 1/255), `e[l] = exp(−σ)`. Forward and backward both
-/// call this, so they make bit-identical decisions.
+/// Lanes per half window.
+pub(crate) const HALF: usize = LANES / 2;
+
+/// One window of [`LANES`] pixels of a splat: lanes `0..HALF` are tile-local
+/// columns `ca..` of image row `ya`, lanes `HALF..` columns `cb..` of row
+/// `yb`. A plain window is `HALF` + `HALF` consecutive pixels of one row; two
+/// narrow rows of a small splat share one window (half each) instead of
+/// taking one mostly idle window each. Which pixels share a window never
+/// changes a pixel's result: each is decided on its own.
+#[derive(Clone, Copy)]
+pub(crate) struct Win {
+    pub ca: usize,
+    pub ya: usize,
+    pub cb: usize,
+    pub yb: usize,
+}
+
+impl Win {
+    #[inline(always)]
+    pub fn row(c: usize, y: usize) -> Self {
+        Self {
+            ca: c,
+            ya: y,
+            cb: c + HALF,
+            yb: y,
+        }
+    }
+
+    /// Offsets of the two halves in the padded tile state (see [`ROW`]).
+    #[inline(always)]
+    pub fn q(&self, oy: usize) -> (usize, usize) {
+        (
+            (self.ya - oy) * ROW + self.ca,
+            (self.yb - oy) * ROW + self.cb,
+        )
+    }
+
+    /// Unpadded tile-local index of lane `l`'s pixel.
+    #[inline(always)]
+    pub fn pixel(&self, oy: usize, l: usize) -> usize {
+        if l < HALF {
+            (self.ya - oy) * TILE + self.ca + l
+        } else {
+            (self.yb - oy) * TILE + self.cb + l - HALF
+        }
+    }
+}
+
+/// Most windows one splat can need in one tile (two per row).
+pub(crate) const MAX_WINS: usize = 2 * TILE;
+
+/// Windows covering every pixel of rows `y0..=y1` (at most [`TILE`] rows)
+/// that [`Span::cols`] keeps, written to `wins`; returns how many. Wide rows
+/// get consecutive plain windows from their first column, two neighbouring
+/// rows that both fit in `HALF` columns share one window. (A list rather
+/// than a callback, so the kernels' loop bodies stay in their AVX2 build.)
 #[inline(always)]
-pub(crate) fn alpha_row(
+pub(crate) fn windows(
+    span: &Span,
     s: &SplatRec,
     ox: usize,
-    y: usize,
+    y0: usize,
+    y1: usize,
+    wins: &mut [Win; MAX_WINS],
+) -> usize {
+    let mut n = 0;
+    let mut f = |w: Win| {
+        wins[n] = w;
+        n += 1;
+    };
+    // A narrow row waiting for its next row: (y, c0, c1).
+    let mut pend: Option<(usize, usize, usize)> = None;
+    for y in y0..=y1 {
+        let Some((c0, c1)) = span.cols(s, ox, y) else {
+            continue;
+        };
+        if c1 - c0 < HALF {
+            if let Some((yp, p0, p1)) = pend {
+                let (lo, hi) = (p0.min(c0), p1.max(c1));
+                if yp + 1 == y && hi - lo < HALF {
+                    f(Win {
+                        ca: lo,
+                        ya: yp,
+                        cb: lo,
+                        yb: y,
+                    });
+                    pend = None;
+                    continue;
+                }
+                f(Win::row(p0, yp));
+            }
+            pend = Some((y, c0, c1));
+            continue;
+        }
+        if let Some((yp, p0, _)) = pend.take() {
+            f(Win::row(p0, yp));
+        }
+        for cx in (c0..=c1).step_by(LANES) {
+            f(Win::row(cx, y));
+        }
+    }
+    if let Some((yp, p0, _)) = pend {
+        f(Win::row(p0, yp));
+    }
+    n
+}
+
+/// Pixel centre `u` and offsets `dx = u − px`, `dy = y − py` of each lane of
+/// window `w` (tile origin column `ox`).
+#[inline(always)]
+pub(crate) fn win_xy(
+    s: &SplatRec,
+    ox: usize,
+    w: &Win,
+) -> ([f32; LANES], [f32; LANES], [f32; LANES]) {
+    let (ua, ub) = ((ox + w.ca) as f32, (ox + w.cb) as f32);
+    let (dya, dyb) = (w.ya as f32 - s.py, w.yb as f32 - s.py);
+    let mut u = [0.0f32; LANES];
+    let mut dx = [0.0f32; LANES];
+    let mut dy = [0.0f32; LANES];
+    for l in 0..LANES {
+        // Integer-valued, so exact however it is formed.
+        u[l] = if l < HALF {
+            ua + l as f32
+        } else {
+            ub + (l - HALF) as f32
+        };
+        dx[l] = u[l] - s.px;
+        dy[l] = if l < HALF { dya } else { dyb };
+    }
+    (u, dx, dy)
+}
+
+/// α of one splat for the pixels of a window (lane centres `u`, offsets
+/// `dx`, `dy` from [`win_xy`]): `alpha[l]` is 0 where the pixel is skipped
+/// (outside the pixel box, σ < 0, α < 1/255), `e[l] = exp(−σ)`. Forward and
+/// backward both call this, so they make bit-identical decisions.
+#[inline(always)]
+pub(crate) fn alpha_win(
+    s: &SplatRec,
+    u: &[f32; LANES],
+    dx: &[f32; LANES],
+    dy: &[f32; LANES],
     alpha: &mut [f32; LANES],
     e: &mut [f32; LANES],
 ) {
-    let dy = y as f32 - s.py;
-    let u0 = ox as f32;
     for l in 0..LANES {
-        let u = u0 + l as f32;
-        let dx = u - s.px;
-        let sg = sigma(s.qa, s.qb, s.qc, dx, dy);
+        let sg = sigma(s.qa, s.qb, s.qc, dx[l], dy[l]);
         let ee = exp_neg(sg);
         let a = (s.o * ee).min(ALPHA_MAX);
-        let valid = (u >= s.bx0) & (u <= s.bx1) & (sg >= 0.0) & (a >= ALPHA_MIN);
+        let valid = (u[l] >= s.bx0) & (u[l] <= s.bx1) & (sg >= 0.0) & (a >= ALPHA_MIN);
         alpha[l] = if valid { a } else { 0.0 };
         e[l] = ee;
     }
+}
+
+/// The `LANES` values of window halves at `qa` and `qb` of a padded array.
+#[inline(always)]
+pub(crate) fn load_win(a: &[f32], (qa, qb): (usize, usize)) -> [f32; LANES] {
+    let mut v = [0.0f32; LANES];
+    v[..HALF].copy_from_slice(&a[qa..qa + HALF]);
+    v[HALF..].copy_from_slice(&a[qb..qb + HALF]);
+    v
+}
+
+/// Writes back what [`load_win`] read.
+#[inline(always)]
+pub(crate) fn store_win(a: &mut [f32], (qa, qb): (usize, usize), v: &[f32; LANES]) {
+    a[qa..qa + HALF].copy_from_slice(&v[..HALF]);
+    a[qb..qb + HALF].copy_from_slice(&v[HALF..]);
 }
 
 /// Output of one tile: `acc[p * nfp + ch]` (pixel-major, padded channels),
@@ -310,6 +456,7 @@ fn render_tile_impl(
     let mut wrow = [0.0f32; LANES];
     let mut alpha = [0.0f32; LANES];
     let mut e = [0.0f32; LANES];
+    let mut wins = [Win::row(0, 0); MAX_WINS];
     let nrec = records.len() / R_STRIDE;
     for k in 0..nrec {
         // Every 16 splats: stop early once every pixel has finished.
@@ -330,50 +477,50 @@ fn render_tile_impl(
             prefetch(&feats[r * nfp..(r + 1) * nfp]);
         }
         let kk = (k + 1) as f32;
-        for y in y0..=y1 {
-            let Some((c0, c1)) = span.cols(&sp, ox, y) else {
-                continue;
-            };
-            for cx in (c0..=c1).step_by(LANES) {
-                let q = (y - oy) * ROW + cx;
-                alpha_row(&sp, ox + cx, y, &mut alpha, &mut e);
-                let tr: &mut [f32; LANES] = (&mut t[q..q + LANES]).try_into().unwrap();
-                let sr: &mut [f32; LANES] = (&mut t_stop[q..q + LANES]).try_into().unwrap();
-                let lr: &mut [f32; LANES] = (&mut last[q..q + LANES]).try_into().unwrap();
-                // Branch-free lane logic on bit masks, so it compiles to
-                // vector compares and selects (exact: no arithmetic changes).
-                let mut blend_m = [0u32; LANES];
-                for l in 0..LANES {
-                    // a = 0 (skipped) or tt = 0 (finished) give w = 0 and leave
-                    // the pixel as it is; a non-finished pixel has tt ≥ 1e-4.
-                    let tt = tr[l];
-                    let w = alpha[l] * tt;
-                    let nt = tt * (1.0 - alpha[l]);
-                    let keep = ((nt >= T_MIN) as u32).wrapping_neg();
-                    let hit = ((w > 0.0) as u32).wrapping_neg();
-                    let stop = hit & !keep;
-                    let blend = hit & keep;
-                    wrow[l] = f32::from_bits(w.to_bits() & keep);
-                    tr[l] = f32::from_bits(nt.to_bits() & keep);
-                    sr[l] = f32::from_bits((tt.to_bits() & stop) | (sr[l].to_bits() & !stop));
-                    lr[l] = f32::from_bits((kk.to_bits() & blend) | (lr[l].to_bits() & !blend));
-                    blend_m[l] = blend;
-                }
-                let mut mask = 0u32;
-                for (l, &b) in blend_m.iter().enumerate() {
-                    mask |= (b & 1) << l;
-                }
-                blends += mask.count_ones() as u64;
-                // Per blended pixel, its channels are contiguous: a few full
-                // vectors per blend instead of one mostly idle lane vector per
-                // channel (splats are small, so most lanes of a chunk are off).
-                while mask != 0 {
-                    let l = mask.trailing_zeros() as usize;
-                    mask &= mask - 1;
-                    // Blended pixels are inside the tile (padding has T = 0).
-                    let p = (y - oy) * TILE + cx + l;
-                    axpy_blocks(&mut acc[p * nfp..(p + 1) * nfp], wrow[l], feat);
-                }
+        let nw = windows(&span, &sp, ox, y0, y1, &mut wins);
+        for win in &wins[..nw] {
+            let (u, dx, dy) = win_xy(&sp, ox, &win);
+            alpha_win(&sp, &u, &dx, &dy, &mut alpha, &mut e);
+            let qw = win.q(oy);
+            let mut tr = load_win(&t, qw);
+            let mut sr = load_win(&t_stop, qw);
+            let mut lr = load_win(&last, qw);
+            // Branch-free lane logic on bit masks, so it compiles to
+            // vector compares and selects (exact: no arithmetic changes).
+            let mut blend_m = [0u32; LANES];
+            for l in 0..LANES {
+                // a = 0 (skipped) or tt = 0 (finished) give w = 0 and leave
+                // the pixel as it is; a non-finished pixel has tt ≥ 1e-4.
+                let tt = tr[l];
+                let w = alpha[l] * tt;
+                let nt = tt * (1.0 - alpha[l]);
+                let keep = ((nt >= T_MIN) as u32).wrapping_neg();
+                let hit = ((w > 0.0) as u32).wrapping_neg();
+                let stop = hit & !keep;
+                let blend = hit & keep;
+                wrow[l] = f32::from_bits(w.to_bits() & keep);
+                tr[l] = f32::from_bits(nt.to_bits() & keep);
+                sr[l] = f32::from_bits((tt.to_bits() & stop) | (sr[l].to_bits() & !stop));
+                lr[l] = f32::from_bits((kk.to_bits() & blend) | (lr[l].to_bits() & !blend));
+                blend_m[l] = blend;
+            }
+            store_win(&mut t, qw, &tr);
+            store_win(&mut t_stop, qw, &sr);
+            store_win(&mut last, qw, &lr);
+            let mut mask = 0u32;
+            for (l, &b) in blend_m.iter().enumerate() {
+                mask |= (b & 1) << l;
+            }
+            blends += mask.count_ones() as u64;
+            // Per blended pixel, its channels are contiguous: a few full
+            // vectors per blend instead of one mostly idle lane vector per
+            // channel (splats are small, so most lanes of a window are off).
+            while mask != 0 {
+                let l = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                // Blended pixels are inside the tile (padding has T = 0).
+                let p = win.pixel(oy, l);
+                axpy_blocks(&mut acc[p * nfp..(p + 1) * nfp], wrow[l], feat);
             }
         }
     }
@@ -442,6 +589,79 @@ mod tests {
         assert_eq!(a.t, b.t);
         assert_eq!(a.last, b.last);
         assert!(a.last.iter().any(|&v| v > 10));
+    }
+
+    /// The windows of a splat cover every pixel its exact α test keeps
+    /// (so the 0.25 px column margin and the row pairing lose nothing), and
+    /// no pixel twice (which would blend it twice).
+    #[test]
+    fn windows_cover_every_kept_pixel_once() {
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let (ox, oy) = (32usize, 16usize);
+        let mut kept = 0;
+        for _ in 0..3000 {
+            let px = ox as f32 - 4.0 + 24.0 * rnd();
+            let py = oy as f32 - 4.0 + 24.0 * rnd();
+            // Conic of a random (often thin, often tiny) ellipse.
+            let (sa, sb) = (0.3 + 6.0 * rnd() * rnd(), 0.3 + 6.0 * rnd() * rnd());
+            let th = 6.283 * rnd();
+            let (c, s) = (th.cos(), th.sin());
+            let (ia, ib) = (1.0 / (sa * sa), 1.0 / (sb * sb));
+            let sp = SplatRec {
+                px,
+                py,
+                qa: c * c * ia + s * s * ib,
+                qb: c * s * (ia - ib),
+                qc: s * s * ia + c * c * ib,
+                o: 0.01 + 0.99 * rnd(),
+                bx0: (px - 30.0).ceil().max(0.0),
+                bx1: (px + 30.0).floor().min(200.0),
+            };
+            let span = Span::new(&sp, ox);
+            let mut wins = [Win::row(0, 0); MAX_WINS];
+            let nw = windows(&span, &sp, ox, oy, oy + TILE - 1, &mut wins);
+            let mut cover = [0u32; TILE_PIXELS];
+            let mut lane_alpha = [0.0f32; TILE_PIXELS];
+            for w in &wins[..nw] {
+                let (u, dx, dy) = win_xy(&sp, ox, w);
+                let (mut a, mut e) = ([0.0; LANES], [0.0; LANES]);
+                alpha_win(&sp, &u, &dx, &dy, &mut a, &mut e);
+                for l in 0..LANES {
+                    let col = if l < HALF { w.ca + l } else { w.cb + l - HALF };
+                    if col < TILE {
+                        let p = w.pixel(oy, l);
+                        cover[p] += 1;
+                        lane_alpha[p] = a[l];
+                    }
+                }
+            }
+            for y in 0..TILE {
+                for x in 0..TILE {
+                    let p = y * TILE + x;
+                    assert!(cover[p] <= 1, "pixel covered twice");
+                    // Single-pixel α from a window that starts at the pixel.
+                    let w = Win::row(x, oy + y);
+                    let (u, dx, dy) = win_xy(&sp, ox, &w);
+                    let (mut a, mut e) = ([0.0; LANES], [0.0; LANES]);
+                    alpha_win(&sp, &u, &dx, &dy, &mut a, &mut e);
+                    if a[0] > 0.0 {
+                        kept += 1;
+                        assert_eq!(cover[p], 1, "kept pixel ({x}, {y}) not covered");
+                        assert_eq!(lane_alpha[p].to_bits(), a[0].to_bits());
+                    }
+                }
+            }
+        }
+        assert!(
+            kept > 10_000,
+            "too few kept pixels to mean anything: {kept}"
+        );
     }
 
     #[test]
