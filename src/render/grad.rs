@@ -1,7 +1,7 @@
 //! Backward orchestration: check the upstream images, run the per-tile
 //! backward in parallel into per-instance records, reduce each Gaussian's
 //! instances in a fixed (row-major tile) order, then the projection backward
-//! and the f64 pose sum in depth order.
+//! and the f64 pose sum, both in Gaussian-index order.
 
 use super::backward::{self, G_FEAT, G_O, G_PX, G_PY, G_QA, G_QB, G_QC, TileIn};
 use super::bin::{TILE, TILE_PIXELS};
@@ -90,7 +90,7 @@ pub(crate) fn backward(
     // MB) costs more in page faults than the kernel writes into it. Every
     // record is overwritten by its tile, so the old contents never matter.
     let mut inst_grads = INST_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
-    inst_grads.clear();
+    // No clear: only the newly grown tail is zero-filled (50 MB memset saved).
     inst_grads.resize(bins.inst_splat.len() * gstride, 0.0);
     // Disjoint per-tile output slices, split in tile order.
     let mut slices: Vec<&mut [f32]> = Vec::with_capacity(ntiles);
@@ -144,20 +144,28 @@ pub(crate) fn backward(
     // the projection backward. Feature sums go straight into one flat buffer
     // (no per-splat allocation).
     let nvis = bins.order.len();
-    let mut dsum = super::pool::take_zeroed(nvis * nact);
+    // Every splat's row is overwritten below.
+    let mut dsum = super::pool::take_for_overwrite(nvis * nact);
     let mut per_splat = PARAM_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    // Visited in Gaussian-index order (the projected list's), so the map is
+    // read and the gradients written in order; each splat finds its
+    // instances through its depth rank.
+    let mut rank_of = vec![0u32; nvis];
+    for (rank, &pos) in bins.order.iter().enumerate() {
+        rank_of[pos as usize] = rank as u32;
+    }
     dsum.par_chunks_mut(nact)
         .with_min_len(256)
         .enumerate()
         .map_init(
             || vec![0.0f32; gstride],
-            |sum, (rank, dfeat)| {
-                let pos = bins.order[rank] as usize;
+            |sum, (pos, dfeat)| {
+                let rank = rank_of[pos] as usize;
                 let id = saved.ids[pos] as usize;
                 sum.iter_mut().for_each(|v| *v = 0.0);
                 // Instances are scattered over the tiles' buffers: fetch a
                 // later splat's records ahead so the misses overlap.
-                let ahead = (rank + forward::PREFETCH_AHEAD).min(nvis - 1);
+                let ahead = rank_of[(pos + forward::PREFETCH_AHEAD).min(nvis - 1)] as usize;
                 for &slot in
                     &bins.splat_slots[bins.splat_offsets[ahead]..bins.splat_offsets[ahead + 1]]
                 {
@@ -197,8 +205,8 @@ pub(crate) fn backward(
     if let Some(pg) = result.params.as_mut() {
         let d = map.scale_kind.dim();
         let c = map.num_classes;
-        for (rank, g) in per_splat.iter().enumerate() {
-            let id = saved.ids[bins.order[rank] as usize] as usize;
+        for (pos, g) in per_splat.iter().enumerate() {
+            let id = saved.ids[pos] as usize;
             pg.means[3 * id..3 * id + 3].copy_from_slice(&g.mean);
             pg.log_scales[d * id..d * (id + 1)].copy_from_slice(&g.log_scale[..d]);
             if d == 3 {
@@ -206,7 +214,7 @@ pub(crate) fn backward(
             }
             pg.opacity_logits[id] = g.opacity_logit;
             // Feature gradients of the active channels (the rest stay 0).
-            let dfeat = &dsum[rank * nact..(rank + 1) * nact];
+            let dfeat = &dsum[pos * nact..(pos + 1) * nact];
             for (&fi, &v) in feat_idx.iter().zip(dfeat) {
                 if let Some(o) = l.color.filter(|&o| (o..o + 3).contains(&fi)) {
                     pg.colors[3 * id + fi - o] = v;

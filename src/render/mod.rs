@@ -324,7 +324,8 @@ pub fn render(
 
 /// Packs one record per splat instance, contiguous per tile in depth order.
 fn pack(splats: &[Splat], bins: &Bins) -> Vec<f32> {
-    let mut records = pool::take_zeroed(bins.inst_splat.len() * R_STRIDE);
+    // Every float of every record is written below.
+    let mut records = pool::take_for_overwrite(bins.inst_splat.len() * R_STRIDE);
     records
         .par_chunks_mut(R_STRIDE)
         .with_min_len(1024)

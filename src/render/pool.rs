@@ -15,7 +15,23 @@ static POOL: Mutex<Vec<Vec<f32>>> = Mutex::new(Vec::new());
 
 /// A vector of `len` zeros, in a recycled allocation when one is big enough.
 pub(crate) fn take_zeroed(len: usize) -> Vec<f32> {
-    let mut v = if len >= MIN_LEN {
+    let mut v = recycled(len);
+    v.clear();
+    v.resize(len, 0.0);
+    v
+}
+
+/// A vector of `len` floats with unspecified (finite, initialised) contents,
+/// for callers that overwrite every element: skips the zero fill.
+pub(crate) fn take_for_overwrite(len: usize) -> Vec<f32> {
+    let mut v = recycled(len);
+    v.truncate(len);
+    v.resize(len, 0.0);
+    v
+}
+
+fn recycled(len: usize) -> Vec<f32> {
+    if len >= MIN_LEN {
         let mut p = POOL.lock().unwrap_or_else(|e| e.into_inner());
         // The smallest buffer that fits, so big ones stay for big requests.
         let best = p
@@ -27,10 +43,7 @@ pub(crate) fn take_zeroed(len: usize) -> Vec<f32> {
         best.map(|i| p.swap_remove(i)).unwrap_or_default()
     } else {
         Vec::new()
-    };
-    v.clear();
-    v.resize(len, 0.0);
-    v
+    }
 }
 
 /// Hands `v` back for reuse (dropped when the pool is full and `v` is not
@@ -64,5 +77,7 @@ mod tests {
         let w = take_zeroed(MIN_LEN + 3);
         assert_eq!(w.len(), MIN_LEN + 3);
         assert!(w.iter().all(|&x| x == 0.0));
+        give(w);
+        assert_eq!(take_for_overwrite(MIN_LEN + 9).len(), MIN_LEN + 9);
     }
 }
