@@ -174,7 +174,7 @@ fn tile_kernel<B: Blocks>(inp: &TileIn, out: &mut [f32]) {
             .iter_mut()
             .for_each(|b| *b = [0.0; FEAT_BLOCK]);
         let mut touched = false;
-        let nw = windows(&span, &sp, ox, y0, y1, &mut wins);
+        let nw = windows(&span, &sp, ox, oy, y0, y1, &mut wins);
         for win in &wins[..nw] {
             let qw = win.q(oy);
             let lr = load_win(&lastf, qw);

@@ -172,38 +172,46 @@ impl Span {
         }
     }
 
-    /// Tile-local columns `c0..=c1` of row `y` (tile origin `ox`) outside
-    /// which no pixel can have α ≥ 1/255; `None` when the row cannot. The
-    /// kernels cover them with windows of [`LANES`] pixels starting at `c0`
-    /// (a small splat's row then costs one window, not two aligned halves).
+    /// Per row `oy + r` of the tile with origin (`ox`, `oy`): tile-local
+    /// columns `c0[r]..=c1[r]` (integer-valued) outside which no pixel can
+    /// have α ≥ 1/255, and `ok[r] = false` when no pixel of the row can. All
+    /// [`TILE`] rows at once on lane arrays, so it vectorises (the scalar
+    /// form, one square root and two roundings per row, cost more than the
+    /// α of a small splat's row).
     #[inline(always)]
-    pub fn cols(&self, s: &SplatRec, ox: usize, y: usize) -> Option<(usize, usize)> {
-        let dy = y as f32 - s.py;
-        let smin = 0.5 * dy * dy * self.schur;
-        if smin > self.tau {
-            return None;
+    pub fn cols_tile(
+        &self,
+        s: &SplatRec,
+        ox: usize,
+        oy: usize,
+    ) -> ([f32; TILE], [f32; TILE], [bool; TILE]) {
+        let (x0f, x1f) = (self.x0 as f32, self.x1 as f32);
+        let (oxf, oyf) = (ox as f32, oy as f32);
+        let mut c0 = [0.0f32; TILE];
+        let mut c1 = [0.0f32; TILE];
+        let mut ok = [false; TILE];
+        for r in 0..TILE {
+            let dy = (oyf + r as f32) - s.py;
+            let smin = 0.5 * dy * dy * self.schur;
+            // σ(dx) ≤ τ ⇔ |dx − dx*| ≤ sqrt(2(τ − σmin)/Qa), dx* = −Qb dy / Qa.
+            // The f32 rounding of the centre and half-width is below 1e-3 px
+            // for any image under ~10k px; the margin covers it many times
+            // over (a whole pixel made a third of the rows one window too
+            // wide).
+            let half = (2.0 * (self.tau - smin) * self.inv_qa).sqrt() + 0.25;
+            let c = s.px - s.qb * dy * self.inv_qa;
+            let lo = (c - half).ceil();
+            let hi = (c + half).floor();
+            // Degenerate numbers cannot bound the row: keep the whole box.
+            let nan = lo.is_nan() | hi.is_nan();
+            let reject = !nan & ((lo > hi) | (hi < x0f) | (lo > x1f));
+            let a = if nan { x0f } else { lo.max(x0f) };
+            let b = if nan { x1f } else { hi.min(x1f) };
+            ok[r] = !(smin > self.tau) & !reject & !(a > b);
+            c0[r] = a - oxf;
+            c1[r] = b - oxf;
         }
-        // σ(dx) ≤ τ ⇔ |dx − dx*| ≤ sqrt(2(τ − σmin)/Qa), dx* = −Qb dy / Qa.
-        // The f32 rounding of the centre and half-width is below 1e-3 px for
-        // any image under ~10k px; the margin covers it many times over
-        // (a whole pixel made a third of the rows one window too wide).
-        let half = (2.0 * (self.tau - smin) * self.inv_qa).sqrt() + 0.25;
-        let c = s.px - s.qb * dy * self.inv_qa;
-        let lo = (c - half).ceil();
-        let hi = (c + half).floor();
-        let (x0, x1) = if lo.is_nan() || hi.is_nan() {
-            // Cannot bound (degenerate numbers): keep the whole box.
-            (self.x0, self.x1)
-        } else {
-            if lo > hi || hi < self.x0 as f32 || lo > self.x1 as f32 {
-                return None;
-            }
-            (self.x0.max(lo as usize), self.x1.min(hi as usize))
-        };
-        if x0 > x1 {
-            return None;
-        }
-        Some((x0 - ox, x1 - ox))
+        (c0, c1, ok)
     }
 }
 
@@ -258,8 +266,8 @@ impl Win {
 /// Most windows one splat can need in one tile (two per row).
 pub(crate) const MAX_WINS: usize = 2 * TILE;
 
-/// Windows covering every pixel of rows `y0..=y1` (at most [`TILE`] rows)
-/// that [`Span::cols`] keeps, written to `wins`; returns how many. Wide rows
+/// Windows covering every pixel of rows `y0..=y1` (rows of the tile at
+/// origin (`ox`, `oy`)) that [`Span::cols_tile`] keeps, written to `wins`; returns how many. Wide rows
 /// get consecutive plain windows from their first column, two neighbouring
 /// rows that both fit in `HALF` columns share one window. (A list rather
 /// than a callback, so the kernels' loop bodies stay in their AVX2 build.)
@@ -268,10 +276,12 @@ pub(crate) fn windows(
     span: &Span,
     s: &SplatRec,
     ox: usize,
+    oy: usize,
     y0: usize,
     y1: usize,
     wins: &mut [Win; MAX_WINS],
 ) -> usize {
+    let (c0s, c1s, oks) = span.cols_tile(s, ox, oy);
     let mut n = 0;
     let mut f = |w: Win| {
         wins[n] = w;
@@ -280,9 +290,12 @@ pub(crate) fn windows(
     // A narrow row waiting for its next row: (y, c0, c1).
     let mut pend: Option<(usize, usize, usize)> = None;
     for y in y0..=y1 {
-        let Some((c0, c1)) = span.cols(s, ox, y) else {
+        let r = y - oy;
+        if !oks[r] {
             continue;
-        };
+        }
+        // Integer-valued and within the tile: exact conversions.
+        let (c0, c1) = (c0s[r] as usize, c1s[r] as usize);
         if c1 - c0 < HALF {
             if let Some((yp, p0, p1)) = pend {
                 let (lo, hi) = (p0.min(c0), p1.max(c1));
@@ -477,7 +490,7 @@ fn render_tile_impl(
             prefetch(&feats[r * nfp..(r + 1) * nfp]);
         }
         let kk = (k + 1) as f32;
-        let nw = windows(&span, &sp, ox, y0, y1, &mut wins);
+        let nw = windows(&span, &sp, ox, oy, y0, y1, &mut wins);
         for win in &wins[..nw] {
             let (u, dx, dy) = win_xy(&sp, ox, &win);
             alpha_win(&sp, &u, &dx, &dy, &mut alpha, &mut e);
@@ -625,7 +638,7 @@ mod tests {
             };
             let span = Span::new(&sp, ox);
             let mut wins = [Win::row(0, 0); MAX_WINS];
-            let nw = windows(&span, &sp, ox, oy, oy + TILE - 1, &mut wins);
+            let nw = windows(&span, &sp, ox, oy, oy, oy + TILE - 1, &mut wins);
             let mut cover = [0u32; TILE_PIXELS];
             let mut lane_alpha = [0.0f32; TILE_PIXELS];
             for w in &wins[..nw] {
