@@ -203,27 +203,7 @@ pub(crate) fn backward(
         )
         .collect_into_vec(&mut per_splat);
     if let Some(pg) = result.params.as_mut() {
-        let d = map.scale_kind.dim();
-        let c = map.num_classes;
-        for (pos, g) in per_splat.iter().enumerate() {
-            let id = saved.ids[pos] as usize;
-            pg.means[3 * id..3 * id + 3].copy_from_slice(&g.mean);
-            pg.log_scales[d * id..d * (id + 1)].copy_from_slice(&g.log_scale[..d]);
-            if d == 3 {
-                pg.quats[4 * id..4 * id + 4].copy_from_slice(&g.quat);
-            }
-            pg.opacity_logits[id] = g.opacity_logit;
-            // Feature gradients of the active channels (the rest stay 0).
-            let dfeat = &dsum[pos * nact..(pos + 1) * nact];
-            for (&fi, &v) in feat_idx.iter().zip(dfeat) {
-                if let Some(o) = l.color.filter(|&o| (o..o + 3).contains(&fi)) {
-                    pg.colors[3 * id + fi - o] = v;
-                }
-                if let Some(o) = l.semantics.filter(|&o| (o..o + c).contains(&fi)) {
-                    pg.semantics[c * id + fi - o] = v;
-                }
-            }
-        }
+        scatter_params(pg, map, &saved.ids, &per_splat, &dsum, &feat_idx, &l);
     }
     if let Some(p) = result.pose.as_mut() {
         for g in &per_splat {
@@ -243,4 +223,82 @@ pub(crate) fn backward(
             project: (t2 - t1).as_secs_f64(),
         },
     ))
+}
+
+/// Splits `v` (`k` floats per Gaussian) into the id ranges starting at `cuts`
+/// (ascending, `cuts[0] = 0`; the last range runs to the end).
+fn split_by_id<'a>(v: &'a mut [f32], k: usize, cuts: &[usize]) -> Vec<&'a mut [f32]> {
+    let mut out = Vec::with_capacity(cuts.len());
+    let mut rest = v;
+    for w in cuts.windows(2) {
+        let (a, b) = std::mem::take(&mut rest).split_at_mut((w[1] - w[0]) * k);
+        out.push(a);
+        rest = b;
+    }
+    out.push(rest);
+    out
+}
+
+/// Writes each projected splat's parameter gradients (in projected-list
+/// order, `ids` ascending) into `pg`, in parallel over fixed chunks of the
+/// list: each chunk owns the id range up to the next chunk's first id, so
+/// every element is written by exactly one task whatever the thread count.
+fn scatter_params(
+    pg: &mut MapGrads,
+    map: &GaussianMap,
+    ids: &[u32],
+    per_splat: &[ParamGrad],
+    dsum: &[f32],
+    feat_idx: &[usize],
+    l: &super::Layout,
+) {
+    const CHUNK: usize = 4096;
+    let n = map.len();
+    let nact = feat_idx.len();
+    let c = map.num_classes;
+    let nch = ids.len().div_ceil(CHUNK);
+    let cuts: Vec<usize> = (0..nch)
+        .map(|j| if j == 0 { 0 } else { ids[j * CHUNK] as usize })
+        .collect();
+    let k = |v: &Vec<f32>| v.len() / n;
+    let (km, ks, kq, ko, kc, kx) = (
+        k(&pg.means),
+        k(&pg.log_scales),
+        k(&pg.quats),
+        k(&pg.opacity_logits),
+        k(&pg.colors),
+        k(&pg.semantics),
+    );
+    let chunks: Vec<_> = split_by_id(&mut pg.means, km, &cuts)
+        .into_iter()
+        .zip(split_by_id(&mut pg.log_scales, ks, &cuts))
+        .zip(split_by_id(&mut pg.quats, kq, &cuts))
+        .zip(split_by_id(&mut pg.opacity_logits, ko, &cuts))
+        .zip(split_by_id(&mut pg.colors, kc, &cuts))
+        .zip(split_by_id(&mut pg.semantics, kx, &cuts))
+        .collect();
+    chunks.into_par_iter().enumerate().for_each(
+        |(j, (((((means, scales), quats), opac), colors), sem))| {
+            let base = cuts[j];
+            let end = ((j + 1) * CHUNK).min(ids.len());
+            for pos in j * CHUNK..end {
+                let g = &per_splat[pos];
+                let i = ids[pos] as usize - base;
+                means[km * i..km * (i + 1)].copy_from_slice(&g.mean[..km]);
+                scales[ks * i..ks * (i + 1)].copy_from_slice(&g.log_scale[..ks]);
+                quats[kq * i..kq * (i + 1)].copy_from_slice(&g.quat[..kq]);
+                opac[i] = g.opacity_logit;
+                // Feature gradients of the active channels (the rest stay 0).
+                let dfeat = &dsum[pos * nact..(pos + 1) * nact];
+                for (&fi, &v) in feat_idx.iter().zip(dfeat) {
+                    if let Some(o) = l.color.filter(|&o| (o..o + 3).contains(&fi)) {
+                        colors[3 * i + fi - o] = v;
+                    }
+                    if let Some(o) = l.semantics.filter(|&o| (o..o + c).contains(&fi)) {
+                        sem[c * i + fi - o] = v;
+                    }
+                }
+            }
+        },
+    );
 }
