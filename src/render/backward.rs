@@ -183,7 +183,7 @@ fn tile_kernel<B: Blocks>(inp: &TileIn, out: &mut [f32]) {
             if !lr.iter().any(|&v| kk <= v) {
                 continue;
             }
-            let (u, dx, dy) = win_xy(&sp, ox, &win);
+            let (u, dx, dy) = win_xy(&sp, ox, win);
             alpha_win(&sp, &u, &dx, &dy, &mut alpha, &mut e);
             // Active: blended in the forward (valid and not after the last).
             let mut on_m = [0u32; LANES];

@@ -207,7 +207,10 @@ impl Span {
             let reject = !nan & ((lo > hi) | (hi < x0f) | (lo > x1f));
             let a = if nan { x0f } else { lo.max(x0f) };
             let b = if nan { x1f } else { hi.min(x1f) };
-            ok[r] = !(smin > self.tau) & !reject & !(a > b);
+            // (NaN σmin keeps the row, like NaN bounds do.)
+            let off = smin > self.tau;
+            let empty = a > b;
+            ok[r] = !off & !reject & !empty;
             c0[r] = a - oxf;
             c1[r] = b - oxf;
         }
@@ -492,7 +495,7 @@ fn render_tile_impl(
         let kk = (k + 1) as f32;
         let nw = windows(&span, &sp, ox, oy, y0, y1, &mut wins);
         for win in &wins[..nw] {
-            let (u, dx, dy) = win_xy(&sp, ox, &win);
+            let (u, dx, dy) = win_xy(&sp, ox, win);
             alpha_win(&sp, &u, &dx, &dy, &mut alpha, &mut e);
             let qw = win.q(oy);
             let mut tr = load_win(&t, qw);
@@ -623,7 +626,7 @@ mod tests {
             let py = oy as f32 - 4.0 + 24.0 * rnd();
             // Conic of a random (often thin, often tiny) ellipse.
             let (sa, sb) = (0.3 + 6.0 * rnd() * rnd(), 0.3 + 6.0 * rnd() * rnd());
-            let th = 6.283 * rnd();
+            let th = std::f32::consts::TAU * rnd();
             let (c, s) = (th.cos(), th.sin());
             let (ia, ib) = (1.0 / (sa * sa), 1.0 / (sb * sb));
             let sp = SplatRec {
@@ -645,12 +648,12 @@ mod tests {
                 let (u, dx, dy) = win_xy(&sp, ox, w);
                 let (mut a, mut e) = ([0.0; LANES], [0.0; LANES]);
                 alpha_win(&sp, &u, &dx, &dy, &mut a, &mut e);
-                for l in 0..LANES {
+                for (l, &al) in a.iter().enumerate() {
                     let col = if l < HALF { w.ca + l } else { w.cb + l - HALF };
                     if col < TILE {
                         let p = w.pixel(oy, l);
                         cover[p] += 1;
-                        lane_alpha[p] = a[l];
+                        lane_alpha[p] = al;
                     }
                 }
             }
