@@ -1,7 +1,7 @@
 //! Backward orchestration: check the upstream images, run the per-tile
 //! backward in parallel into per-instance records, reduce each Gaussian's
 //! instances in a fixed (row-major tile) order, then the projection backward
-//! and the f64 pose sum in depth order.
+//! and the f64 pose sum, both in Gaussian-index order.
 
 use super::backward::{self, G_FEAT, G_O, G_PX, G_PY, G_QA, G_QB, G_QC, TileIn};
 use super::bin::{TILE, TILE_PIXELS};
@@ -18,6 +18,8 @@ use std::time::Instant;
 thread_local! {
     /// Per-instance gradient records of the last backward on this thread.
     static INST_SCRATCH: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
+    /// Per-splat projection-backward results of the last backward.
+    static PARAM_SCRATCH: std::cell::RefCell<Vec<ParamGrad>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// One active upstream channel: which record feature it multiplies, and its
@@ -88,7 +90,7 @@ pub(crate) fn backward(
     // MB) costs more in page faults than the kernel writes into it. Every
     // record is overwritten by its tile, so the old contents never matter.
     let mut inst_grads = INST_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
-    inst_grads.clear();
+    // No clear: only the newly grown tail is zero-filled (50 MB memset saved).
     inst_grads.resize(bins.inst_splat.len() * gstride, 0.0);
     // Disjoint per-tile output slices, split in tile order.
     let mut slices: Vec<&mut [f32]> = Vec::with_capacity(ntiles);
@@ -142,17 +144,34 @@ pub(crate) fn backward(
     // the projection backward. Feature sums go straight into one flat buffer
     // (no per-splat allocation).
     let nvis = bins.order.len();
-    let mut dsum = vec![0.0f32; nvis * nact];
-    let per_splat: Vec<ParamGrad> = dsum
-        .par_chunks_mut(nact)
+    // Every splat's row is overwritten below.
+    let mut dsum = super::pool::take_for_overwrite(nvis * nact);
+    let mut per_splat = PARAM_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    // Visited in Gaussian-index order (the projected list's), so the map is
+    // read and the gradients written in order; each splat finds its
+    // instances through its depth rank.
+    let mut rank_of = vec![0u32; nvis];
+    for (rank, &pos) in bins.order.iter().enumerate() {
+        rank_of[pos as usize] = rank as u32;
+    }
+    dsum.par_chunks_mut(nact)
         .with_min_len(256)
         .enumerate()
         .map_init(
             || vec![0.0f32; gstride],
-            |sum, (rank, dfeat)| {
-                let pos = bins.order[rank] as usize;
+            |sum, (pos, dfeat)| {
+                let rank = rank_of[pos] as usize;
                 let id = saved.ids[pos] as usize;
                 sum.iter_mut().for_each(|v| *v = 0.0);
+                // Instances are scattered over the tiles' buffers: fetch a
+                // later splat's records ahead so the misses overlap.
+                let ahead = rank_of[(pos + forward::PREFETCH_AHEAD).min(nvis - 1)] as usize;
+                for &slot in
+                    &bins.splat_slots[bins.splat_offsets[ahead]..bins.splat_offsets[ahead + 1]]
+                {
+                    let s = slot as usize * gstride;
+                    forward::prefetch(&inst_grads[s..s + gstride]);
+                }
                 for &slot in
                     &bins.splat_slots[bins.splat_offsets[rank]..bins.splat_offsets[rank + 1]]
                 {
@@ -182,29 +201,9 @@ pub(crate) fn backward(
                 project::project_backward(map, id, &cam, &sg)
             },
         )
-        .collect();
+        .collect_into_vec(&mut per_splat);
     if let Some(pg) = result.params.as_mut() {
-        let d = map.scale_kind.dim();
-        let c = map.num_classes;
-        for (rank, g) in per_splat.iter().enumerate() {
-            let id = saved.ids[bins.order[rank] as usize] as usize;
-            pg.means[3 * id..3 * id + 3].copy_from_slice(&g.mean);
-            pg.log_scales[d * id..d * (id + 1)].copy_from_slice(&g.log_scale[..d]);
-            if d == 3 {
-                pg.quats[4 * id..4 * id + 4].copy_from_slice(&g.quat);
-            }
-            pg.opacity_logits[id] = g.opacity_logit;
-            // Feature gradients of the active channels (the rest stay 0).
-            let dfeat = &dsum[rank * nact..(rank + 1) * nact];
-            for (&fi, &v) in feat_idx.iter().zip(dfeat) {
-                if let Some(o) = l.color.filter(|&o| (o..o + 3).contains(&fi)) {
-                    pg.colors[3 * id + fi - o] = v;
-                }
-                if let Some(o) = l.semantics.filter(|&o| (o..o + c).contains(&fi)) {
-                    pg.semantics[c * id + fi - o] = v;
-                }
-            }
-        }
+        scatter_params(pg, map, &saved.ids, &per_splat, &dsum, &feat_idx, &l);
     }
     if let Some(p) = result.pose.as_mut() {
         for g in &per_splat {
@@ -214,6 +213,8 @@ pub(crate) fn backward(
         }
     }
     INST_SCRATCH.with(|c| *c.borrow_mut() = inst_grads);
+    PARAM_SCRATCH.with(|c| *c.borrow_mut() = per_splat);
+    super::pool::give(dsum);
     let t2 = Instant::now();
     Ok((
         result,
@@ -222,4 +223,82 @@ pub(crate) fn backward(
             project: (t2 - t1).as_secs_f64(),
         },
     ))
+}
+
+/// Splits `v` (`k` floats per Gaussian) into the id ranges starting at `cuts`
+/// (ascending, `cuts[0] = 0`; the last range runs to the end).
+fn split_by_id<'a>(v: &'a mut [f32], k: usize, cuts: &[usize]) -> Vec<&'a mut [f32]> {
+    let mut out = Vec::with_capacity(cuts.len());
+    let mut rest = v;
+    for w in cuts.windows(2) {
+        let (a, b) = std::mem::take(&mut rest).split_at_mut((w[1] - w[0]) * k);
+        out.push(a);
+        rest = b;
+    }
+    out.push(rest);
+    out
+}
+
+/// Writes each projected splat's parameter gradients (in projected-list
+/// order, `ids` ascending) into `pg`, in parallel over fixed chunks of the
+/// list: each chunk owns the id range up to the next chunk's first id, so
+/// every element is written by exactly one task whatever the thread count.
+fn scatter_params(
+    pg: &mut MapGrads,
+    map: &GaussianMap,
+    ids: &[u32],
+    per_splat: &[ParamGrad],
+    dsum: &[f32],
+    feat_idx: &[usize],
+    l: &super::Layout,
+) {
+    const CHUNK: usize = 4096;
+    let n = map.len();
+    let nact = feat_idx.len();
+    let c = map.num_classes;
+    let nch = ids.len().div_ceil(CHUNK);
+    let cuts: Vec<usize> = (0..nch)
+        .map(|j| if j == 0 { 0 } else { ids[j * CHUNK] as usize })
+        .collect();
+    let k = |v: &Vec<f32>| v.len() / n;
+    let (km, ks, kq, ko, kc, kx) = (
+        k(&pg.means),
+        k(&pg.log_scales),
+        k(&pg.quats),
+        k(&pg.opacity_logits),
+        k(&pg.colors),
+        k(&pg.semantics),
+    );
+    let chunks: Vec<_> = split_by_id(&mut pg.means, km, &cuts)
+        .into_iter()
+        .zip(split_by_id(&mut pg.log_scales, ks, &cuts))
+        .zip(split_by_id(&mut pg.quats, kq, &cuts))
+        .zip(split_by_id(&mut pg.opacity_logits, ko, &cuts))
+        .zip(split_by_id(&mut pg.colors, kc, &cuts))
+        .zip(split_by_id(&mut pg.semantics, kx, &cuts))
+        .collect();
+    chunks.into_par_iter().enumerate().for_each(
+        |(j, (((((means, scales), quats), opac), colors), sem))| {
+            let base = cuts[j];
+            let end = ((j + 1) * CHUNK).min(ids.len());
+            for pos in j * CHUNK..end {
+                let g = &per_splat[pos];
+                let i = ids[pos] as usize - base;
+                means[km * i..km * (i + 1)].copy_from_slice(&g.mean[..km]);
+                scales[ks * i..ks * (i + 1)].copy_from_slice(&g.log_scale[..ks]);
+                quats[kq * i..kq * (i + 1)].copy_from_slice(&g.quat[..kq]);
+                opac[i] = g.opacity_logit;
+                // Feature gradients of the active channels (the rest stay 0).
+                let dfeat = &dsum[pos * nact..(pos + 1) * nact];
+                for (&fi, &v) in feat_idx.iter().zip(dfeat) {
+                    if let Some(o) = l.color.filter(|&o| (o..o + 3).contains(&fi)) {
+                        colors[3 * i + fi - o] = v;
+                    }
+                    if let Some(o) = l.semantics.filter(|&o| (o..o + c).contains(&fi)) {
+                        sem[c * i + fi - o] = v;
+                    }
+                }
+            }
+        },
+    );
 }

@@ -11,6 +11,7 @@ mod bin;
 pub mod camera_file;
 mod forward;
 mod grad;
+mod pool;
 mod project;
 
 pub use bin::TILE;
@@ -28,6 +29,13 @@ use forward::{
 use project::{Cam, Splat};
 use rayon::prelude::*;
 use std::time::Instant;
+
+thread_local! {
+    static PROJ_SCRATCH: std::cell::RefCell<Vec<Option<Splat>>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+    static SPLAT_SCRATCH: std::cell::RefCell<Vec<Splat>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
 
 /// Which output images to produce. Work scales with what is requested.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -172,6 +180,14 @@ pub struct Saved {
     pub(crate) timings: ForwardTimings,
 }
 
+impl Drop for Saved {
+    fn drop(&mut self) {
+        // The two big buffers go back for the next frame's forward.
+        pool::give(std::mem::take(&mut self.records));
+        pool::give(std::mem::take(&mut self.feats));
+    }
+}
+
 impl Saved {
     /// Number of Gaussian–pixel blends the forward performed.
     pub fn blends(&self) -> u64 {
@@ -224,12 +240,25 @@ pub fn render(
     let t0 = Instant::now();
     let cam = Cam::new(intr, pose_cw);
     let layout = Layout::new(request, map.num_classes);
-    let projected: Vec<(u32, Splat)> = (0..map.len())
+    // Scratch reused across frames on this thread (fresh multi-MB vectors
+    // cost more in page faults than the projection itself).
+    let mut projected = PROJ_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    let mut splats = SPLAT_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    (0..map.len())
         .into_par_iter()
         .with_min_len(1024)
-        .filter_map(|i| project::project(map, i, &cam).map(|s| (i as u32, s)))
-        .collect();
-    let (ids, splats): (Vec<u32>, Vec<Splat>) = projected.into_iter().unzip();
+        .map(|i| project::project(map, i, &cam))
+        .collect_into_vec(&mut projected);
+    let nvis = projected.iter().filter(|s| s.is_some()).count();
+    let mut ids = Vec::with_capacity(nvis);
+    splats.clear();
+    splats.reserve(nvis);
+    for (i, s) in projected.iter().enumerate() {
+        if let Some(s) = s {
+            ids.push(i as u32);
+            splats.push(*s);
+        }
+    }
     let t1 = Instant::now();
     let (w, h) = (intr.width, intr.height);
     let bins = bin::bin(&splats, w, h);
@@ -268,6 +297,8 @@ pub fn render(
         }
     }
     let out = write_outputs(&outs, &bins, &layout, nfp, w, h);
+    PROJ_SCRATCH.with(|c| *c.borrow_mut() = projected);
+    SPLAT_SCRATCH.with(|c| *c.borrow_mut() = splats);
     let t3 = Instant::now();
     let saved = Saved {
         intr: Some(*intr),
@@ -293,7 +324,8 @@ pub fn render(
 
 /// Packs one record per splat instance, contiguous per tile in depth order.
 fn pack(splats: &[Splat], bins: &Bins) -> Vec<f32> {
-    let mut records = vec![0.0f32; bins.inst_splat.len() * R_STRIDE];
+    // Every float of every record is written below.
+    let mut records = pool::take_for_overwrite(bins.inst_splat.len() * R_STRIDE);
     records
         .par_chunks_mut(R_STRIDE)
         .with_min_len(1024)
@@ -325,7 +357,7 @@ fn pack_features(
     splats: &[Splat],
     nfp: usize,
 ) -> Vec<f32> {
-    let mut feats = vec![0.0f32; splats.len() * nfp];
+    let mut feats = pool::take_zeroed(splats.len() * nfp);
     let c = map.num_classes;
     feats
         .par_chunks_mut(nfp)
