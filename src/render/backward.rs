@@ -8,9 +8,10 @@
 //! in a fixed order, so nothing depends on thread scheduling.
 
 use super::bin::{TILE, TILE_PIXELS};
-use super::forward::{
-    ALPHA_MAX, FEAT_BLOCK, LANES, MAX_WINS, PADDED_PIXELS, PREFETCH_AHEAD, R_STRIDE, R_Y0, R_Y1,
-    ROW, Span, SplatRec, Win, alpha_win, load_win, prefetch, rec_row, store_win, win_xy, windows,
+use super::forward::{FEAT_BLOCK, PREFETCH_AHEAD, R_STRIDE, R_Y0, R_Y1, prefetch, rec_row};
+use super::window::{
+    ALPHA_MAX, LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, Win, alpha_win, load_win,
+    store_win, win_xy, windows,
 };
 
 /// Gradient record of one splat instance: ∂L/∂(px, py, Qa, Qb, Qc, o), then

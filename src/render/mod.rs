@@ -13,6 +13,7 @@ mod forward;
 mod grad;
 mod pool;
 mod project;
+mod window;
 
 pub use bin::TILE;
 pub use camera_file::{read_camera_json, semantic_argmax};

@@ -1,0 +1,420 @@
+//! Geometry of one splat over a 16×16 tile, shared by the forward and
+//! backward kernels so both make bit-identical decisions: the α / T
+//! constants, `exp(−σ)`, per-row column spans and the 8-lane pixel windows
+//! that cover them.
+
+use super::bin::TILE;
+use super::forward::{R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_X0, R_X1};
+
+pub(crate) const ALPHA_MAX: f32 = 0.99;
+pub(crate) const ALPHA_MIN: f32 = 1.0 / 255.0;
+pub(crate) const T_MIN: f32 = 1e-4;
+
+/// `exp(−s)` for `s ≥ 0`, accurate to a few ulp, written with plain
+/// arithmetic and bit operations (no libm call, no float→int cast) so it
+/// vectorises on baseline x86-64 and ARM. `s` is clamped to [0, 30]; beyond
+/// that α is far below 1/255 anyway.
+#[inline(always)]
+pub(crate) fn exp_neg(s: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_145_75;
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    // 1.5·2²³: adding it rounds to an integer held in the low mantissa bits.
+    const MAGIC: f32 = 12_582_912.0;
+    let x = -s.clamp(0.0, 30.0);
+    let kf = x * LOG2E + MAGIC;
+    let n = kf - MAGIC;
+    let r = x - n * LN2_HI - n * LN2_LO;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    // bits(kf) = 0x4B40_0000 + n, so 2ⁿ has bits (n + 127) << 23.
+    let bits = kf.to_bits().wrapping_sub(0x4B40_0000 - 127) << 23;
+    f32::from_bits(bits) * p
+}
+
+/// σ of pixel offset (dx, dy) = pixel − centre.
+#[inline(always)]
+pub(crate) fn sigma(qa: f32, qb: f32, qc: f32, dx: f32, dy: f32) -> f32 {
+    0.5 * (qa * dx * dx + qc * dy * dy) + qb * dx * dy
+}
+
+/// One splat's parameters as read from its record.
+#[derive(Clone, Copy)]
+pub(crate) struct SplatRec {
+    pub px: f32,
+    pub py: f32,
+    pub qa: f32,
+    pub qb: f32,
+    pub qc: f32,
+    pub o: f32,
+    pub bx0: f32,
+    pub bx1: f32,
+}
+
+impl SplatRec {
+    #[inline(always)]
+    pub fn read(rec: &[f32]) -> Self {
+        Self {
+            px: rec[R_PX],
+            py: rec[R_PY],
+            qa: rec[R_QA],
+            qb: rec[R_QB],
+            qc: rec[R_QC],
+            o: rec[R_O],
+            bx0: rec[R_X0],
+            bx1: rec[R_X1],
+        }
+    }
+}
+
+/// Pixels processed together (a window of one tile row).
+pub(crate) const LANES: usize = 8;
+/// Row stride of the per-pixel tile state: a tile row plus one window of
+/// padding, so a window may start at any column. Padding pixels are
+/// "finished" (T = 0, last = 0), so they never take weight.
+pub(crate) const ROW: usize = TILE + LANES;
+/// Size of the padded per-pixel tile state.
+pub(crate) const PADDED_PIXELS: usize = TILE * ROW;
+
+/// Per-splat bounds of the region where α ≥ 1/255 is possible, used to skip
+/// rows and chunks that no pixel of could pass (pure work saving: the
+/// per-pixel tests of [`alpha_win`] still decide).
+#[derive(Clone, Copy)]
+pub(crate) struct Span {
+    /// σ threshold ln(255·o), with slack far above f32 rounding.
+    tau: f32,
+    /// Schur complement det(Q)/Qa: σ_min(dy) = ½ dy² · schur.
+    schur: f32,
+    inv_qa: f32,
+    x0: usize,
+    x1: usize,
+}
+
+impl Span {
+    #[inline(always)]
+    pub fn new(s: &SplatRec, ox: usize) -> Self {
+        Self {
+            tau: (255.0 * s.o).ln() + 0.05,
+            schur: (s.qa * s.qc - s.qb * s.qb) / s.qa,
+            inv_qa: 1.0 / s.qa,
+            x0: (s.bx0 as usize).max(ox),
+            x1: (s.bx1 as usize).min(ox + TILE - 1),
+        }
+    }
+
+    /// Per row `oy + r` of the tile with origin (`ox`, `oy`): tile-local
+    /// columns `c0[r]..=c1[r]` (integer-valued) outside which no pixel can
+    /// have α ≥ 1/255, and `ok[r] = false` when no pixel of the row can. All
+    /// [`TILE`] rows at once on lane arrays, so it vectorises (the scalar
+    /// form, one square root and two roundings per row, cost more than the
+    /// α of a small splat's row).
+    #[inline(always)]
+    pub fn cols_tile(
+        &self,
+        s: &SplatRec,
+        ox: usize,
+        oy: usize,
+    ) -> ([f32; TILE], [f32; TILE], [bool; TILE]) {
+        let (x0f, x1f) = (self.x0 as f32, self.x1 as f32);
+        let (oxf, oyf) = (ox as f32, oy as f32);
+        let mut c0 = [0.0f32; TILE];
+        let mut c1 = [0.0f32; TILE];
+        let mut ok = [false; TILE];
+        for r in 0..TILE {
+            let dy = (oyf + r as f32) - s.py;
+            let smin = 0.5 * dy * dy * self.schur;
+            // σ(dx) ≤ τ ⇔ |dx − dx*| ≤ sqrt(2(τ − σmin)/Qa), dx* = −Qb dy / Qa.
+            // The f32 rounding of the centre and half-width is below 1e-3 px
+            // for any image under ~10k px; the margin covers it many times
+            // over (a whole pixel made a third of the rows one window too
+            // wide).
+            let half = (2.0 * (self.tau - smin) * self.inv_qa).sqrt() + 0.25;
+            let c = s.px - s.qb * dy * self.inv_qa;
+            let lo = (c - half).ceil();
+            let hi = (c + half).floor();
+            // Degenerate numbers cannot bound the row: keep the whole box.
+            let nan = lo.is_nan() | hi.is_nan();
+            let reject = !nan & ((lo > hi) | (hi < x0f) | (lo > x1f));
+            let a = if nan { x0f } else { lo.max(x0f) };
+            let b = if nan { x1f } else { hi.min(x1f) };
+            // (NaN σmin keeps the row, like NaN bounds do.)
+            let off = smin > self.tau;
+            let empty = a > b;
+            ok[r] = !off & !reject & !empty;
+            c0[r] = a - oxf;
+            c1[r] = b - oxf;
+        }
+        (c0, c1, ok)
+    }
+}
+
+/// Lanes per half window.
+pub(crate) const HALF: usize = LANES / 2;
+
+/// One window of [`LANES`] pixels of a splat: lanes `0..HALF` are tile-local
+/// columns `ca..` of image row `ya`, lanes `HALF..` columns `cb..` of row
+/// `yb`. A plain window is `HALF` + `HALF` consecutive pixels of one row; two
+/// narrow rows of a small splat share one window (half each) instead of
+/// taking one mostly idle window each. Which pixels share a window never
+/// changes a pixel's result: each is decided on its own.
+#[derive(Clone, Copy)]
+pub(crate) struct Win {
+    pub ca: usize,
+    pub ya: usize,
+    pub cb: usize,
+    pub yb: usize,
+}
+
+impl Win {
+    #[inline(always)]
+    pub fn row(c: usize, y: usize) -> Self {
+        Self {
+            ca: c,
+            ya: y,
+            cb: c + HALF,
+            yb: y,
+        }
+    }
+
+    /// Offsets of the two halves in the padded tile state (see [`ROW`]).
+    #[inline(always)]
+    pub fn q(&self, oy: usize) -> (usize, usize) {
+        (
+            (self.ya - oy) * ROW + self.ca,
+            (self.yb - oy) * ROW + self.cb,
+        )
+    }
+
+    /// Unpadded tile-local index of lane `l`'s pixel.
+    #[inline(always)]
+    pub fn pixel(&self, oy: usize, l: usize) -> usize {
+        if l < HALF {
+            (self.ya - oy) * TILE + self.ca + l
+        } else {
+            (self.yb - oy) * TILE + self.cb + l - HALF
+        }
+    }
+}
+
+/// Most windows one splat can need in one tile (two per row).
+pub(crate) const MAX_WINS: usize = 2 * TILE;
+
+/// Windows covering every pixel of rows `y0..=y1` (rows of the tile at
+/// origin (`ox`, `oy`)) that [`Span::cols_tile`] keeps, written to `wins`; returns how many. Wide rows
+/// get consecutive plain windows from their first column, two neighbouring
+/// rows that both fit in `HALF` columns share one window. (A list rather
+/// than a callback, so the kernels' loop bodies stay in their AVX2 build.)
+#[inline(always)]
+pub(crate) fn windows(
+    span: &Span,
+    s: &SplatRec,
+    ox: usize,
+    oy: usize,
+    y0: usize,
+    y1: usize,
+    wins: &mut [Win; MAX_WINS],
+) -> usize {
+    let (c0s, c1s, oks) = span.cols_tile(s, ox, oy);
+    let mut n = 0;
+    let mut f = |w: Win| {
+        wins[n] = w;
+        n += 1;
+    };
+    // A narrow row waiting for its next row: (y, c0, c1).
+    let mut pend: Option<(usize, usize, usize)> = None;
+    for y in y0..=y1 {
+        let r = y - oy;
+        if !oks[r] {
+            continue;
+        }
+        // Integer-valued and within the tile: exact conversions.
+        let (c0, c1) = (c0s[r] as usize, c1s[r] as usize);
+        if c1 - c0 < HALF {
+            if let Some((yp, p0, p1)) = pend {
+                let (lo, hi) = (p0.min(c0), p1.max(c1));
+                if yp + 1 == y && hi - lo < HALF {
+                    f(Win {
+                        ca: lo,
+                        ya: yp,
+                        cb: lo,
+                        yb: y,
+                    });
+                    pend = None;
+                    continue;
+                }
+                f(Win::row(p0, yp));
+            }
+            pend = Some((y, c0, c1));
+            continue;
+        }
+        if let Some((yp, p0, _)) = pend.take() {
+            f(Win::row(p0, yp));
+        }
+        for cx in (c0..=c1).step_by(LANES) {
+            f(Win::row(cx, y));
+        }
+    }
+    if let Some((yp, p0, _)) = pend {
+        f(Win::row(p0, yp));
+    }
+    n
+}
+
+/// Pixel centre `u` and offsets `dx = u − px`, `dy = y − py` of each lane of
+/// window `w` (tile origin column `ox`).
+#[inline(always)]
+pub(crate) fn win_xy(
+    s: &SplatRec,
+    ox: usize,
+    w: &Win,
+) -> ([f32; LANES], [f32; LANES], [f32; LANES]) {
+    let (ua, ub) = ((ox + w.ca) as f32, (ox + w.cb) as f32);
+    let (dya, dyb) = (w.ya as f32 - s.py, w.yb as f32 - s.py);
+    let mut u = [0.0f32; LANES];
+    let mut dx = [0.0f32; LANES];
+    let mut dy = [0.0f32; LANES];
+    for l in 0..LANES {
+        // Integer-valued, so exact however it is formed.
+        u[l] = if l < HALF {
+            ua + l as f32
+        } else {
+            ub + (l - HALF) as f32
+        };
+        dx[l] = u[l] - s.px;
+        dy[l] = if l < HALF { dya } else { dyb };
+    }
+    (u, dx, dy)
+}
+
+/// α of one splat for the pixels of a window (lane centres `u`, offsets
+/// `dx`, `dy` from [`win_xy`]): `alpha[l]` is 0 where the pixel is skipped
+/// (outside the pixel box, σ < 0, α < 1/255), `e[l] = exp(−σ)`. Forward and
+/// backward both call this, so they make bit-identical decisions.
+#[inline(always)]
+pub(crate) fn alpha_win(
+    s: &SplatRec,
+    u: &[f32; LANES],
+    dx: &[f32; LANES],
+    dy: &[f32; LANES],
+    alpha: &mut [f32; LANES],
+    e: &mut [f32; LANES],
+) {
+    for l in 0..LANES {
+        let sg = sigma(s.qa, s.qb, s.qc, dx[l], dy[l]);
+        let ee = exp_neg(sg);
+        let a = (s.o * ee).min(ALPHA_MAX);
+        let valid = (u[l] >= s.bx0) & (u[l] <= s.bx1) & (sg >= 0.0) & (a >= ALPHA_MIN);
+        alpha[l] = if valid { a } else { 0.0 };
+        e[l] = ee;
+    }
+}
+
+/// The `LANES` values of window halves at `qa` and `qb` of a padded array.
+#[inline(always)]
+pub(crate) fn load_win(a: &[f32], (qa, qb): (usize, usize)) -> [f32; LANES] {
+    let mut v = [0.0f32; LANES];
+    v[..HALF].copy_from_slice(&a[qa..qa + HALF]);
+    v[HALF..].copy_from_slice(&a[qb..qb + HALF]);
+    v
+}
+
+/// Writes back what [`load_win`] read.
+#[inline(always)]
+pub(crate) fn store_win(a: &mut [f32], (qa, qb): (usize, usize), v: &[f32; LANES]) {
+    a[qa..qa + HALF].copy_from_slice(&v[..HALF]);
+    a[qb..qb + HALF].copy_from_slice(&v[HALF..]);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::bin::TILE_PIXELS;
+    use super::*;
+
+    /// The windows of a splat cover every pixel its exact α test keeps
+    /// (so the 0.25 px column margin and the row pairing lose nothing), and
+    /// no pixel twice (which would blend it twice).
+    #[test]
+    fn windows_cover_every_kept_pixel_once() {
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let (ox, oy) = (32usize, 16usize);
+        let mut kept = 0;
+        for _ in 0..3000 {
+            let px = ox as f32 - 4.0 + 24.0 * rnd();
+            let py = oy as f32 - 4.0 + 24.0 * rnd();
+            // Conic of a random (often thin, often tiny) ellipse.
+            let (sa, sb) = (0.3 + 6.0 * rnd() * rnd(), 0.3 + 6.0 * rnd() * rnd());
+            let th = std::f32::consts::TAU * rnd();
+            let (c, s) = (th.cos(), th.sin());
+            let (ia, ib) = (1.0 / (sa * sa), 1.0 / (sb * sb));
+            let sp = SplatRec {
+                px,
+                py,
+                qa: c * c * ia + s * s * ib,
+                qb: c * s * (ia - ib),
+                qc: s * s * ia + c * c * ib,
+                o: 0.01 + 0.99 * rnd(),
+                bx0: (px - 30.0).ceil().max(0.0),
+                bx1: (px + 30.0).floor().min(200.0),
+            };
+            let span = Span::new(&sp, ox);
+            let mut wins = [Win::row(0, 0); MAX_WINS];
+            let nw = windows(&span, &sp, ox, oy, oy, oy + TILE - 1, &mut wins);
+            let mut cover = [0u32; TILE_PIXELS];
+            let mut lane_alpha = [0.0f32; TILE_PIXELS];
+            for w in &wins[..nw] {
+                let (u, dx, dy) = win_xy(&sp, ox, w);
+                let (mut a, mut e) = ([0.0; LANES], [0.0; LANES]);
+                alpha_win(&sp, &u, &dx, &dy, &mut a, &mut e);
+                for (l, &al) in a.iter().enumerate() {
+                    let col = if l < HALF { w.ca + l } else { w.cb + l - HALF };
+                    if col < TILE {
+                        let p = w.pixel(oy, l);
+                        cover[p] += 1;
+                        lane_alpha[p] = al;
+                    }
+                }
+            }
+            for y in 0..TILE {
+                for x in 0..TILE {
+                    let p = y * TILE + x;
+                    assert!(cover[p] <= 1, "pixel covered twice");
+                    // Single-pixel α from a window that starts at the pixel.
+                    let w = Win::row(x, oy + y);
+                    let (u, dx, dy) = win_xy(&sp, ox, &w);
+                    let (mut a, mut e) = ([0.0; LANES], [0.0; LANES]);
+                    alpha_win(&sp, &u, &dx, &dy, &mut a, &mut e);
+                    if a[0] > 0.0 {
+                        kept += 1;
+                        assert_eq!(cover[p], 1, "kept pixel ({x}, {y}) not covered");
+                        assert_eq!(lane_alpha[p].to_bits(), a[0].to_bits());
+                    }
+                }
+            }
+        }
+        assert!(
+            kept > 10_000,
+            "too few kept pixels to mean anything: {kept}"
+        );
+    }
+
+    #[test]
+    fn fast_exp_matches_std() {
+        let mut worst = 0.0f64;
+        for i in 0..=300_000 {
+            let s = i as f32 * 1e-4;
+            let a = exp_neg(s) as f64;
+            let b = (-(s as f64)).exp();
+            worst = worst.max(((a - b) / b).abs());
+        }
+        assert!(worst < 5e-7, "relative error {worst}");
+        assert_eq!(exp_neg(0.0), 1.0);
+    }
+}
