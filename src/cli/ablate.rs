@@ -86,10 +86,25 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     let _ = writeln!(
         md,
         "# Ablation on the corrupted-label benchmark\n\nScenes: {} · frames per scene: {frames} · \
-         rayon threads: {} · mean over scenes.\n\nReproduce: `vcs-slam ablate --scenes {}{}{}{}`\n",
+         rayon threads: {} · mean over scenes.\n\nReproduce: `vcs-slam ablate --scenes {}{}{}{}{}`\n",
         args.scenes.join(", "),
         rayon::current_num_threads(),
         args.scenes.join(","),
+        // Only when not the default set, so the default command stays short.
+        if methods.len() == Preset::ALL.len()
+            && methods.iter().zip(Preset::ALL).all(|(a, b)| *a == b)
+        {
+            String::new()
+        } else {
+            format!(
+                " --methods {}",
+                methods
+                    .iter()
+                    .map(|m| m.name())
+                    .collect::<Vec<_>>()
+                    .join(",")
+            )
+        },
         args.frames
             .map_or(String::new(), |n| format!(" --frames {n}")),
         args.cfg
