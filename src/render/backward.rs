@@ -69,10 +69,16 @@ fn hsum(v: &[f32; FEAT_BLOCK]) -> f32 {
 /// Per-splat channel scratch in whole 8-channel blocks: a fixed array for
 /// the common small channel counts (so the compiler keeps it in registers
 /// across a splat's pixels), a vector otherwise.
-trait Blocks {
+trait Blocks: AsRef<[[f32; FEAT_BLOCK]]> + AsMut<[[f32; FEAT_BLOCK]]> {
     fn zeros(nb: usize) -> Self;
-    fn blocks(&self) -> &[[f32; FEAT_BLOCK]];
-    fn blocks_mut(&mut self) -> &mut [[f32; FEAT_BLOCK]];
+    #[inline(always)]
+    fn blocks(&self) -> &[[f32; FEAT_BLOCK]] {
+        self.as_ref()
+    }
+    #[inline(always)]
+    fn blocks_mut(&mut self) -> &mut [[f32; FEAT_BLOCK]] {
+        self.as_mut()
+    }
 }
 
 impl<const N: usize> Blocks for [[f32; FEAT_BLOCK]; N] {
@@ -80,28 +86,12 @@ impl<const N: usize> Blocks for [[f32; FEAT_BLOCK]; N] {
     fn zeros(_: usize) -> Self {
         [[0.0; FEAT_BLOCK]; N]
     }
-    #[inline(always)]
-    fn blocks(&self) -> &[[f32; FEAT_BLOCK]] {
-        self
-    }
-    #[inline(always)]
-    fn blocks_mut(&mut self) -> &mut [[f32; FEAT_BLOCK]] {
-        self
-    }
 }
 
 impl Blocks for Vec<[f32; FEAT_BLOCK]> {
     #[inline(always)]
     fn zeros(nb: usize) -> Self {
         vec![[0.0; FEAT_BLOCK]; nb]
-    }
-    #[inline(always)]
-    fn blocks(&self) -> &[[f32; FEAT_BLOCK]] {
-        self
-    }
-    #[inline(always)]
-    fn blocks_mut(&mut self) -> &mut [[f32; FEAT_BLOCK]] {
-        self
     }
 }
 

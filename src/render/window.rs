@@ -337,13 +337,9 @@ mod tests {
     /// no pixel twice (which would blend it twice).
     #[test]
     fn windows_cover_every_kept_pixel_once() {
-        let mut seed = 12345u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 40) as f32 / (1u64 << 24) as f32
-        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12345);
+        let mut rnd = || rng.random::<f32>();
         let (ox, oy) = (32usize, 16usize);
         let mut kept = 0;
         for _ in 0..3000 {
