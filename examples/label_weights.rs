@@ -115,19 +115,33 @@ fn main() -> anyhow::Result<()> {
         ) else {
             bail!("the render lacks a channel (the map has C = 0?)");
         };
-        let maps = semantic_loss(
-            &SemanticInputs {
-                logits,
-                depth,
-                depth2,
-                sensor_depth: &f.depth,
-                labels,
-            },
-            sc,
-            true,
-        )?
-        .maps
-        .context("semantic_loss returned no maps")?;
+        // ρ as the objective computes it, and again from the silhouette-
+        // normalised ray distribution (`D/S`, `D2/S`; 0 where S ≈ 0).
+        let normalised = |img: &vcs_slam::Image| {
+            let mut n = img.clone();
+            for (v, &s) in n.data.iter_mut().zip(&sil.data) {
+                *v = if s > 1e-6 { *v / s } else { 0.0 };
+            }
+            n
+        };
+        let (depth_n, depth2_n) = (normalised(depth), normalised(depth2));
+        let rho_maps = |depth, depth2| -> anyhow::Result<_> {
+            semantic_loss(
+                &SemanticInputs {
+                    logits,
+                    depth,
+                    depth2,
+                    sensor_depth: &f.depth,
+                    labels,
+                },
+                sc,
+                true,
+            )?
+            .maps
+            .context("semantic_loss returned no maps")
+        };
+        let maps = rho_maps(depth, depth2)?;
+        let rho_norm = rho_maps(&depth_n, &depth2_n)?.rho;
         let pred = argmax_labels(logits);
         let near = near_depth_edge(&f.depth);
         let mut fr = Split::default();
@@ -139,17 +153,7 @@ fn main() -> anyhow::Result<()> {
             }
             let k = (li != lc) as usize;
             let rho = maps.rho.data[p] as f64;
-            // ρ of the normalised ray distribution, same σ_vis, γ, floor.
-            let s = sil.data[p] as f64;
-            let (dn, d2n) = if s > 1e-6 {
-                (depth.data[p] as f64 / s, depth2.data[p] as f64 / s)
-            } else {
-                (0.0, 0.0)
-            };
-            let r = dn - d_obs;
-            let m_n = (-r * r / (2.0 * (sc.sigma_vis as f64).powi(2))).exp();
-            let c_n = 1.0 / (1.0 + sc.gamma as f64 * (d2n - dn * dn).max(1e-8));
-            let rho_n = m_n * c_n;
+            let rho_n = rho_norm.data[p] as f64;
             let e = (!is_near) as usize;
             for acc in [&mut fr, &mut all, &mut by_edge[e]] {
                 acc.n[k] += 1;

@@ -91,9 +91,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         rayon::current_num_threads(),
         args.scenes.join(","),
         // Only when not the default set, so the default command stays short.
-        if methods.len() == Preset::ALL.len()
-            && methods.iter().zip(Preset::ALL).all(|(a, b)| *a == b)
-        {
+        if methods == Preset::ALL {
             String::new()
         } else {
             format!(
