@@ -81,7 +81,9 @@ pub(crate) fn prefetch(s: &[f32]) {
 /// Output of one tile: `acc[p * nfp + ch]` (pixel-major, padded channels),
 /// final transmittance, and the
 /// number of splats of the tile list up to and including the last blended one
-/// (0 = none) per pixel.
+/// (0 = none) per pixel. The kernel overwrites every field, so one value can
+/// be reused for tile after tile (no per-tile allocation).
+#[derive(Default)]
 pub(crate) struct TileOut {
     pub acc: Vec<f32>,
     pub t: Vec<f32>,
@@ -96,6 +98,8 @@ pub(crate) struct TileOut {
 ///
 /// On x86-64 CPUs with AVX2 the same code is compiled a second time with
 /// AVX2 enabled (runtime detection; no FMA, so both paths give the same bits).
+/// Writes the result into `out` (every field overwritten).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn render_tile(
     records: &[f32],
     feats: &[f32],
@@ -104,17 +108,19 @@ pub(crate) fn render_tile(
     oy: usize,
     width: usize,
     height: usize,
-) -> TileOut {
+    out: &mut TileOut,
+) {
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU supports AVX2 (checked just above).
-        return unsafe { render_tile_avx2(records, feats, nfp, ox, oy, width, height) };
+        return unsafe { render_tile_avx2(records, feats, nfp, ox, oy, width, height, out) };
     }
-    render_tile_impl(records, feats, nfp, ox, oy, width, height)
+    render_tile_impl(records, feats, nfp, ox, oy, width, height, out)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
 unsafe fn render_tile_avx2(
     records: &[f32],
     feats: &[f32],
@@ -123,11 +129,13 @@ unsafe fn render_tile_avx2(
     oy: usize,
     width: usize,
     height: usize,
-) -> TileOut {
-    render_tile_impl(records, feats, nfp, ox, oy, width, height)
+    out: &mut TileOut,
+) {
+    render_tile_impl(records, feats, nfp, ox, oy, width, height, out)
 }
 
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn render_tile_impl(
     records: &[f32],
     feats: &[f32],
@@ -136,8 +144,11 @@ fn render_tile_impl(
     oy: usize,
     width: usize,
     height: usize,
-) -> TileOut {
-    let mut acc = vec![0.0f32; nfp * TILE_PIXELS];
+    out: &mut TileOut,
+) {
+    let acc = &mut out.acc;
+    acc.clear();
+    acc.resize(nfp * TILE_PIXELS, 0.0);
     // A finished pixel (stopped, or outside the image) has T = 0 in `t`, so
     // it takes no more weight; its real final T is kept in `t_stop`.
     // Padded rows (see [`ROW`]).
@@ -223,8 +234,12 @@ fn render_tile_impl(
             }
         }
     }
-    let mut t_out = vec![0.0f32; TILE_PIXELS];
-    let mut last_out = vec![0u32; TILE_PIXELS];
+    let t_out = &mut out.t;
+    let last_out = &mut out.last;
+    t_out.clear();
+    t_out.resize(TILE_PIXELS, 0.0);
+    last_out.clear();
+    last_out.resize(TILE_PIXELS, 0);
     for p in 0..TILE_PIXELS {
         let q = (p / TILE) * ROW + p % TILE;
         t_out[p] = if t[q] > 0.0 { t[q] } else { t_stop[q] };
@@ -236,12 +251,7 @@ fn render_tile_impl(
             *tv = 1.0;
         }
     }
-    TileOut {
-        acc,
-        t: t_out,
-        last: last_out,
-        blends,
-    }
+    out.blends = blends;
 }
 
 #[cfg(test)]
@@ -281,9 +291,11 @@ mod tests {
             }
             recs.extend(r);
         }
-        let a = render_tile_impl(&recs, &feats, nfp, 0, 0, 16, 14);
+        let mut a = TileOut::default();
+        render_tile_impl(&recs, &feats, nfp, 0, 0, 16, 14, &mut a);
+        let mut b = TileOut::default();
         // SAFETY: AVX2 checked above.
-        let b = unsafe { render_tile_avx2(&recs, &feats, nfp, 0, 0, 16, 14) };
+        unsafe { render_tile_avx2(&recs, &feats, nfp, 0, 0, 16, 14, &mut b) };
         assert_eq!(a.acc, b.acc);
         assert_eq!(a.t, b.t);
         assert_eq!(a.last, b.last);

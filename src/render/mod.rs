@@ -272,6 +272,7 @@ pub fn render(
         .into_par_iter()
         .map(|t| {
             let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
+            let mut out = TileOut::default();
             forward::render_tile(
                 &records[a * R_STRIDE..b * R_STRIDE],
                 &feats,
@@ -280,7 +281,9 @@ pub fn render(
                 (t / bins.tiles_x) * TILE,
                 w,
                 h,
-            )
+                &mut out,
+            );
+            out
         })
         .collect();
     let mut final_t = vec![1.0f32; w * h];
