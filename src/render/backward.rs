@@ -9,8 +9,9 @@
 
 use super::bin::{TILE, TILE_PIXELS};
 use super::forward::{FEAT_BLOCK, PREFETCH_AHEAD, R_STRIDE, R_Y0, R_Y1, prefetch, rec_row};
+use super::simd::{self, Simd};
 use super::window::{
-    ALPHA_MAX, LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, Win, alpha_win, load_win,
+    ALPHA_MAX, HALF, LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, Win, alpha_win, load_win,
     store_win, win_xy, windows,
 };
 
@@ -47,68 +48,54 @@ pub(crate) struct TileIn<'a> {
 /// the same code is used where the CPU has it (same bits: no FMA).
 pub(crate) fn backward_tile(inp: &TileIn, out: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above).
+    if simd::level() == simd::Level::Avx2 {
+        // SAFETY: `level` only reports what the CPU supports.
         return unsafe { backward_tile_avx2(inp, out) };
     }
-    backward_tile_impl(inp, out)
+    backward_tile_impl::<simd::Portable>(inp, out)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn backward_tile_avx2(inp: &TileIn, out: &mut [f32]) {
-    backward_tile_impl(inp, out)
+    backward_tile_impl::<simd::Avx>(inp, out)
 }
 
-/// Fixed-order sum of one 8-lane vector (same tree on every build).
-#[inline(always)]
-fn hsum(v: &[f32; FEAT_BLOCK]) -> f32 {
-    ((v[0] + v[4]) + (v[2] + v[6])) + ((v[1] + v[5]) + (v[3] + v[7]))
-}
-
-/// Per-splat channel scratch in whole 8-channel blocks: a fixed array for
+/// Per-splat channel vectors in whole 8-channel blocks: a fixed array for
 /// the common small channel counts (so the compiler keeps it in registers
 /// across a splat's pixels), a vector otherwise.
-trait Blocks: AsRef<[[f32; FEAT_BLOCK]]> + AsMut<[[f32; FEAT_BLOCK]]> {
-    fn zeros(nb: usize) -> Self;
+trait Blocks<V: Copy>: AsRef<[V]> + AsMut<[V]> {
+    fn filled(nb: usize, v: V) -> Self;
+}
+
+impl<V: Copy, const N: usize> Blocks<V> for [V; N] {
     #[inline(always)]
-    fn blocks(&self) -> &[[f32; FEAT_BLOCK]] {
-        self.as_ref()
-    }
-    #[inline(always)]
-    fn blocks_mut(&mut self) -> &mut [[f32; FEAT_BLOCK]] {
-        self.as_mut()
+    fn filled(_: usize, v: V) -> Self {
+        [v; N]
     }
 }
 
-impl<const N: usize> Blocks for [[f32; FEAT_BLOCK]; N] {
+impl<V: Copy> Blocks<V> for Vec<V> {
     #[inline(always)]
-    fn zeros(_: usize) -> Self {
-        [[0.0; FEAT_BLOCK]; N]
-    }
-}
-
-impl Blocks for Vec<[f32; FEAT_BLOCK]> {
-    #[inline(always)]
-    fn zeros(nb: usize) -> Self {
-        vec![[0.0; FEAT_BLOCK]; nb]
+    fn filled(nb: usize, v: V) -> Self {
+        vec![v; nb]
     }
 }
 
 #[inline(always)]
-fn backward_tile_impl(inp: &TileIn, out: &mut [f32]) {
+fn backward_tile_impl<S: Simd>(inp: &TileIn, out: &mut [f32]) {
     // Same code for every block count; only the scratch type differs.
     match super::forward::padded(inp.active.len()) / FEAT_BLOCK {
-        1 => tile_kernel::<[[f32; FEAT_BLOCK]; 1]>(inp, out),
-        2 => tile_kernel::<[[f32; FEAT_BLOCK]; 2]>(inp, out),
-        3 => tile_kernel::<[[f32; FEAT_BLOCK]; 3]>(inp, out),
-        4 => tile_kernel::<[[f32; FEAT_BLOCK]; 4]>(inp, out),
-        _ => tile_kernel::<Vec<[f32; FEAT_BLOCK]>>(inp, out),
+        1 => tile_kernel::<S, [S::V; 1]>(inp, out),
+        2 => tile_kernel::<S, [S::V; 2]>(inp, out),
+        3 => tile_kernel::<S, [S::V; 3]>(inp, out),
+        4 => tile_kernel::<S, [S::V; 4]>(inp, out),
+        _ => tile_kernel::<S, Vec<S::V>>(inp, out),
     }
 }
 
 #[inline(always)]
-fn tile_kernel<B: Blocks>(inp: &TileIn, out: &mut [f32]) {
+fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
     let nact = inp.active.len();
     let nap = super::forward::padded(nact);
     let gstride = G_FEAT + nact;
@@ -134,8 +121,9 @@ fn tile_kernel<B: Blocks>(inp: &TileIn, out: &mut [f32]) {
     let kmax = inp.last.iter().copied().max().unwrap_or(0) as usize;
     // Per splat: its active features (padded) and ∂L/∂feature accumulators.
     // Channels past `nact` stay 0 in `fa`, so they add nothing.
-    let mut fa = B::zeros(nap / FEAT_BLOCK);
-    let mut dfeat = B::zeros(nap / FEAT_BLOCK);
+    let nb = nap / FEAT_BLOCK;
+    let mut fa = B::filled(nb, S::zero());
+    let mut dfeat = B::filled(nb, S::zero());
     let mut wrow = [0.0f32; LANES];
     let mut alpha = [0.0f32; LANES];
     let mut e = [0.0f32; LANES];
@@ -154,16 +142,18 @@ fn tile_kernel<B: Blocks>(inp: &TileIn, out: &mut [f32]) {
             let r = rec_row(&records[(k - PREFETCH_AHEAD) * R_STRIDE..]);
             prefetch(&feats[r * nfp..(r + 1) * nfp]);
         }
-        let fab = fa.blocks_mut();
-        for (c, &fi) in active.iter().enumerate() {
-            fab[c / FEAT_BLOCK][c % FEAT_BLOCK] = feat[fi];
+        for (b, fv) in fa.as_mut().iter_mut().enumerate() {
+            let mut f8 = [0.0f32; FEAT_BLOCK];
+            for (j, v) in f8.iter_mut().enumerate() {
+                if let Some(&fi) = active.get(b * FEAT_BLOCK + j) {
+                    *v = feat[fi];
+                }
+            }
+            *fv = S::load(&f8);
         }
         let kk = (k + 1) as f32;
         let mut d = [[0.0f32; LANES]; 6];
-        dfeat
-            .blocks_mut()
-            .iter_mut()
-            .for_each(|b| *b = [0.0; FEAT_BLOCK]);
+        dfeat.as_mut().iter_mut().for_each(|v| *v = S::zero());
         let mut touched = false;
         let nw = windows(&span, &sp, ox, oy, y0, y1, &mut wins);
         for win in &wins[..nw] {
@@ -206,24 +196,23 @@ fn tile_kernel<B: Blocks>(inp: &TileIn, out: &mut [f32]) {
             // Per active pixel, one pass over its contiguous channels:
             // G·f for ∂L/∂α and w·G for ∂L/∂f (inactive lanes keep gf = 0).
             let mut gf = [0.0f32; LANES];
+            let base = win.pixel_bases(oy);
             while mask != 0 {
                 let l = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
-                let p = win.pixel(oy, l);
-                let w = wrow[l];
-                let mut s8 = [0.0f32; FEAT_BLOCK];
-                for ((gb, fb), db) in g[p * nap..(p + 1) * nap]
-                    .chunks_exact(FEAT_BLOCK)
-                    .zip(fa.blocks())
-                    .zip(dfeat.blocks_mut())
-                {
-                    let gb: &[f32; FEAT_BLOCK] = gb.try_into().unwrap();
-                    for j in 0..FEAT_BLOCK {
-                        s8[j] += gb[j] * fb[j];
-                        db[j] += w * gb[j];
-                    }
+                let p = base[l / HALF].wrapping_add(l);
+                let w = S::splat(wrow[l]);
+                let gp = &g[p * nap..(p + 1) * nap];
+                let (fb, db) = (fa.as_ref(), dfeat.as_mut());
+                let mut s8 = S::zero();
+                for (b, (fv, dv)) in fb.iter().zip(db.iter_mut()).enumerate() {
+                    let gb: &[f32; FEAT_BLOCK] =
+                        gp[b * FEAT_BLOCK..(b + 1) * FEAT_BLOCK].try_into().unwrap();
+                    let gv = S::load(gb);
+                    s8 = S::add(s8, S::mul(gv, *fv));
+                    *dv = S::add(*dv, S::mul(w, gv));
                 }
-                gf[l] = hsum(&s8);
+                gf[l] = S::hsum(s8);
             }
             for l in 0..LANES {
                 let (dx, dy) = (dx[l], dy[l]);
@@ -255,13 +244,66 @@ fn tile_kernel<B: Blocks>(inp: &TileIn, out: &mut [f32]) {
         for (q, dq) in d.iter().enumerate() {
             o_rec[q] = dq.iter().sum();
         }
-        let db = dfeat.blocks();
-        for (c, v) in o_rec[G_FEAT..].iter_mut().enumerate() {
-            *v = db[c / FEAT_BLOCK][c % FEAT_BLOCK];
+        for (dst, dv) in o_rec[G_FEAT..].chunks_mut(FEAT_BLOCK).zip(dfeat.as_ref()) {
+            dst.copy_from_slice(&S::store(*dv)[..dst.len()]);
         }
     }
     // Instances after the last contributor of every pixel get zeros.
     for v in out[kmax * gstride..].iter_mut() {
         *v = 0.0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::forward::{TileOut, render_tile, test_tile};
+    use super::*;
+
+    /// The AVX2 build (intrinsics for the channel loop) and the portable
+    /// build of the tile backward give the same bits, for a fixed block
+    /// count (1, 3) and the any-count fallback (6 blocks).
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn avx2_path_matches_portable_bits() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        for nfeat in [5, 22, 44] {
+            let (recs, feats, nfp) = test_tile(nfeat);
+            let mut fwd = TileOut::default();
+            render_tile(&recs, &feats, nfp, 0, 0, 16, 14, &mut fwd);
+            // Every channel active except one, so the gather is exercised.
+            let active: Vec<usize> = (0..nfeat).filter(|&c| c != 1).collect();
+            let nap = super::super::forward::padded(active.len());
+            let g: Vec<f32> = (0..nap * TILE_PIXELS)
+                .map(|i| {
+                    if i % nap < active.len() {
+                        ((i * 7) % 13) as f32 * 0.05 - 0.3
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            let inp = TileIn {
+                records: &recs,
+                feats: &feats,
+                nfp,
+                active: &active,
+                g: &g,
+                t_final: &fwd.t,
+                last: &fwd.last,
+                ox: 0,
+                oy: 0,
+            };
+            let n = (recs.len() / R_STRIDE) * (G_FEAT + active.len());
+            let (mut a, mut b) = (vec![f32::NAN; n], vec![f32::NAN; n]);
+            backward_tile_impl::<simd::Portable>(&inp, &mut a);
+            // SAFETY: AVX2 checked above.
+            unsafe { backward_tile_avx2(&inp, &mut b) };
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a), bits(&b), "nfeat {nfeat}");
+            assert!(a.iter().all(|v| v.is_finite()));
+            assert!(a.iter().filter(|&&v| v != 0.0).count() > 100);
+        }
     }
 }

@@ -7,8 +7,10 @@
 //! `T' = T(1 − α)` (stop, not blended, if T' < 1e-4), `w = αT`, `T = T'`.
 
 use super::bin::{TILE, TILE_PIXELS};
+#[cfg(target_arch = "x86_64")]
+use super::simd::Level;
 use super::window::{
-    LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, T_MIN, Win, alpha_win, load_win,
+    HALF, LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, T_MIN, Win, alpha_win, load_win,
     store_win, win_xy, windows,
 };
 
@@ -97,7 +99,8 @@ pub(crate) struct TileOut {
 /// the image size.
 ///
 /// On x86-64 CPUs with AVX2 the same code is compiled a second time with
-/// AVX2 enabled (runtime detection; no FMA, so both paths give the same bits).
+/// AVX2 enabled (runtime detection, see [`super::simd::level`]; no FMA, so
+/// both paths give the same bits).
 /// Writes the result into `out` (every field overwritten).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn render_tile(
@@ -111,8 +114,8 @@ pub(crate) fn render_tile(
     out: &mut TileOut,
 ) {
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above).
+    if super::simd::level() == Level::Avx2 {
+        // SAFETY: `level` only reports what the CPU supports.
         return unsafe { render_tile_avx2(records, feats, nfp, ox, oy, width, height, out) };
     }
     render_tile_impl(records, feats, nfp, ox, oy, width, height, out)
@@ -146,6 +149,32 @@ fn render_tile_impl(
     height: usize,
     out: &mut TileOut,
 ) {
+    // Same code for every block count; a compile-time count lets the
+    // per-blend update keep the splat's features in registers, fully
+    // unrolled (0 = any count, from `nfp`).
+    let a = (records, feats, nfp, ox, oy, width, height, out);
+    match nfp / FEAT_BLOCK {
+        1 => tile_kernel::<1>(a),
+        2 => tile_kernel::<2>(a),
+        3 => tile_kernel::<3>(a),
+        4 => tile_kernel::<4>(a),
+        _ => tile_kernel::<0>(a),
+    }
+}
+
+type KernelArgs<'a> = (
+    &'a [f32],
+    &'a [f32],
+    usize,
+    usize,
+    usize,
+    usize,
+    usize,
+    &'a mut TileOut,
+);
+
+#[inline(always)]
+fn tile_kernel<const NB: usize>((records, feats, nfp, ox, oy, width, height, out): KernelArgs) {
     let acc = &mut out.acc;
     acc.clear();
     acc.resize(nfp * TILE_PIXELS, 0.0);
@@ -186,6 +215,12 @@ fn render_tile_impl(
             let r = rec_row(&records[(k + PREFETCH_AHEAD) * R_STRIDE..]);
             prefetch(&feats[r * nfp..(r + 1) * nfp]);
         }
+        // With a compile-time block count the feature row is held in
+        // registers for all of this splat's blends.
+        let mut fr = [[0.0f32; FEAT_BLOCK]; NB];
+        for (b, fb) in fr.iter_mut().enumerate() {
+            fb.copy_from_slice(&feat[b * FEAT_BLOCK..(b + 1) * FEAT_BLOCK]);
+        }
         let kk = (k + 1) as f32;
         let nw = windows(&span, &sp, ox, oy, y0, y1, &mut wins);
         for win in &wins[..nw] {
@@ -225,12 +260,23 @@ fn render_tile_impl(
             // Per blended pixel, its channels are contiguous: a few full
             // vectors per blend instead of one mostly idle lane vector per
             // channel (splats are small, so most lanes of a window are off).
+            let base = win.pixel_bases(oy);
             while mask != 0 {
                 let l = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
                 // Blended pixels are inside the tile (padding has T = 0).
-                let p = win.pixel(oy, l);
-                axpy_blocks(&mut acc[p * nfp..(p + 1) * nfp], wrow[l], feat);
+                let p = base[l / HALF].wrapping_add(l);
+                let w = wrow[l];
+                if NB == 0 {
+                    axpy_blocks(&mut acc[p * nfp..(p + 1) * nfp], w, feat);
+                } else {
+                    let a = &mut acc[p * NB * FEAT_BLOCK..(p + 1) * NB * FEAT_BLOCK];
+                    for (ab, fb) in a.chunks_exact_mut(FEAT_BLOCK).zip(&fr) {
+                        for j in 0..FEAT_BLOCK {
+                            ab[j] += w * fb[j];
+                        }
+                    }
+                }
             }
         }
     }
@@ -254,6 +300,37 @@ fn render_tile_impl(
     out.blends = blends;
 }
 
+/// A hand-made tile of 40 overlapping splats (records, feature rows, `nfp`)
+/// for the tests that compare kernel builds bit for bit.
+#[cfg(test)]
+pub(crate) fn test_tile(nfeat: usize) -> (Vec<f32>, Vec<f32>, usize) {
+    let nfp = padded(nfeat);
+    let mut recs = Vec::new();
+    let mut feats = vec![0.0f32; 40 * nfp];
+    for k in 0..40 {
+        let f = k as f32;
+        let mut r = vec![0.0f32; R_STRIDE];
+        r[R_PX] = 3.0 + (f * 1.37) % 12.0;
+        r[R_PY] = 2.0 + (f * 2.11) % 13.0;
+        r[R_QA] = 0.2 + 0.01 * f;
+        r[R_QB] = 0.03 * ((k % 5) as f32 - 2.0);
+        r[R_QC] = 0.3 - 0.004 * f;
+        r[R_O] = 0.3 + 0.017 * f;
+        r[R_X0] = (r[R_PX] - 6.0).ceil().max(0.0);
+        r[R_X1] = (r[R_PX] + 6.0).floor().min(15.0);
+        r[R_Y0] = (r[R_PY] - 6.0).ceil().max(0.0);
+        r[R_Y1] = (r[R_PY] + 6.0).floor().min(15.0);
+        // Ranks in reverse so the feature lookup is exercised.
+        let rank = 39 - k;
+        r[R_ROW] = f32::from_bits(rank as u32);
+        for j in 0..nfeat {
+            feats[rank * nfp + j] = 0.1 * (j as f32 + f);
+        }
+        recs.extend(r);
+    }
+    (recs, feats, nfp)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -266,39 +343,17 @@ mod tests {
         if !std::is_x86_feature_detected!("avx2") {
             return;
         }
-        let nfeat = 5;
-        let nfp = padded(nfeat);
-        let mut recs = Vec::new();
-        let mut feats = vec![0.0f32; 40 * nfp];
-        for k in 0..40 {
-            let f = k as f32;
-            let mut r = vec![0.0f32; R_STRIDE];
-            r[R_PX] = 3.0 + (f * 1.37) % 12.0;
-            r[R_PY] = 2.0 + (f * 2.11) % 13.0;
-            r[R_QA] = 0.2 + 0.01 * f;
-            r[R_QB] = 0.03 * ((k % 5) as f32 - 2.0);
-            r[R_QC] = 0.3 - 0.004 * f;
-            r[R_O] = 0.3 + 0.017 * f;
-            r[R_X0] = (r[R_PX] - 6.0).ceil().max(0.0);
-            r[R_X1] = (r[R_PX] + 6.0).floor().min(15.0);
-            r[R_Y0] = (r[R_PY] - 6.0).ceil().max(0.0);
-            r[R_Y1] = (r[R_PY] + 6.0).floor().min(15.0);
-            // Ranks in reverse so the feature lookup is exercised.
-            let rank = 39 - k;
-            r[R_ROW] = f32::from_bits(rank as u32);
-            for j in 0..nfeat {
-                feats[rank * nfp + j] = 0.1 * (j as f32 + f);
-            }
-            recs.extend(r);
+        for nfeat in [5, 22, 40] {
+            let (recs, feats, nfp) = test_tile(nfeat);
+            let mut a = TileOut::default();
+            render_tile_impl(&recs, &feats, nfp, 0, 0, 16, 14, &mut a);
+            let mut b = TileOut::default();
+            // SAFETY: AVX2 checked above.
+            unsafe { render_tile_avx2(&recs, &feats, nfp, 0, 0, 16, 14, &mut b) };
+            assert_eq!(a.acc, b.acc);
+            assert_eq!(a.t, b.t);
+            assert_eq!(a.last, b.last);
+            assert!(a.last.iter().any(|&v| v > 10));
         }
-        let mut a = TileOut::default();
-        render_tile_impl(&recs, &feats, nfp, 0, 0, 16, 14, &mut a);
-        let mut b = TileOut::default();
-        // SAFETY: AVX2 checked above.
-        unsafe { render_tile_avx2(&recs, &feats, nfp, 0, 0, 16, 14, &mut b) };
-        assert_eq!(a.acc, b.acc);
-        assert_eq!(a.t, b.t);
-        assert_eq!(a.last, b.last);
-        assert!(a.last.iter().any(|&v| v > 10));
     }
 }

@@ -13,6 +13,7 @@ mod forward;
 mod grad;
 mod pool;
 mod project;
+mod simd;
 mod window;
 
 pub use bin::TILE;

@@ -25,10 +25,13 @@ pub(crate) fn exp_neg(s: f32) -> f32 {
     let kf = x * LOG2E + MAGIC;
     let n = kf - MAGIC;
     let r = x - n * LN2_HI - n * LN2_LO;
-    let p = 1.0
-        + r * (1.0
-            + r * (0.5
-                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    // Degree-6 Taylor polynomial in Estrin's form: the same terms as
+    // Horner's rule with a dependency chain half as long.
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let lo = (1.0 + r) + r2 * (0.5 + r * (1.0 / 6.0));
+    let hi = (1.0 / 24.0 + r * (1.0 / 120.0)) + r2 * (1.0 / 720.0);
+    let p = lo + r4 * hi;
     // bits(kf) = 0x4B40_0000 + n, so 2ⁿ has bits (n + 127) << 23.
     let bits = kf.to_bits().wrapping_sub(0x4B40_0000 - 127) << 23;
     f32::from_bits(bits) * p
@@ -187,14 +190,20 @@ impl Win {
         )
     }
 
-    /// Unpadded tile-local index of lane `l`'s pixel.
+    /// `pixel(oy, l) = bases[l / HALF].wrapping_add(l)` (a table lookup, not a
+    /// branch per lane; the second base may wrap, the sum does not).
     #[inline(always)]
+    pub fn pixel_bases(&self, oy: usize) -> [usize; 2] {
+        [
+            (self.ya - oy) * TILE + self.ca,
+            ((self.yb - oy) * TILE + self.cb).wrapping_sub(HALF),
+        ]
+    }
+
+    /// Unpadded tile-local index of lane `l`'s pixel.
+    #[cfg(test)]
     pub fn pixel(&self, oy: usize, l: usize) -> usize {
-        if l < HALF {
-            (self.ya - oy) * TILE + self.ca + l
-        } else {
-            (self.yb - oy) * TILE + self.cb + l - HALF
-        }
+        self.pixel_bases(oy)[l / HALF].wrapping_add(l)
     }
 }
 
