@@ -5,6 +5,57 @@
 
 use crate::{Error, Result};
 
+/// Index of the first non-finite (NaN or ±Inf) value of `v`, if any.
+///
+/// The common all-finite case is a branch-free scan that vectorises: per
+/// fixed block, an OR over "exponent bits all ones" tests, in parallel over
+/// large fixed-size chunks; only a block that holds a bad value is searched
+/// element by element. `position_first` keeps the answer the first index
+/// whatever the thread count.
+pub(crate) fn first_non_finite(v: &[f32]) -> Option<usize> {
+    use rayon::prelude::*;
+    /// Values per parallel task (fixed, so the split never depends on the pool).
+    const PAR_CHUNK: usize = 1 << 18;
+    if v.len() <= PAR_CHUNK {
+        return first_non_finite_serial(v);
+    }
+    let k = v.par_chunks(PAR_CHUNK).position_first(has_non_finite)?;
+    let start = k * PAR_CHUNK;
+    let end = (start + PAR_CHUNK).min(v.len());
+    first_non_finite_serial(&v[start..end]).map(|i| start + i)
+}
+
+/// Values tested per vectorised block.
+const BLOCK: usize = 32;
+
+/// Exponent field of an f32; all ones means NaN or ±Inf.
+const EXP: u32 = 0x7f80_0000;
+
+/// True when any value of `v` is NaN or ±Inf (no early exit inside a block).
+fn has_non_finite(v: &[f32]) -> bool {
+    let blocks = v.chunks_exact(BLOCK);
+    let tail = blocks.remainder();
+    // (bits & EXP) + 2²³ carries into bit 31 exactly when the exponent is all
+    // ones, so OR-ing those sums keeps bit 31 iff some value is non-finite.
+    let flag = |acc: u32, x: &f32| acc | ((x.to_bits() & EXP) + 0x0080_0000);
+    let mut acc = tail.iter().fold(0u32, flag);
+    for b in blocks {
+        let b: &[f32; BLOCK] = b.try_into().expect("exact chunk");
+        acc |= b.iter().fold(0u32, flag);
+        if acc & 0x8000_0000 != 0 {
+            return true;
+        }
+    }
+    acc & 0x8000_0000 != 0
+}
+
+fn first_non_finite_serial(v: &[f32]) -> Option<usize> {
+    if !has_non_finite(v) {
+        return None;
+    }
+    v.iter().position(|x| !x.is_finite())
+}
+
 /// Planar f32 image with a runtime channel count.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Image {
@@ -96,7 +147,7 @@ impl Image {
 
     /// Error unless every value is finite; `what` names the image in the message.
     pub fn check_finite(&self, what: &str) -> Result<()> {
-        if let Some(i) = self.data.iter().position(|v| !v.is_finite()) {
+        if let Some(i) = first_non_finite(&self.data) {
             let n = self.plane_len().max(1);
             let (c, p) = (i / n, i % n);
             return Err(Error::invalid(
@@ -177,5 +228,59 @@ impl LabelMap {
     /// Largest id present (0 for an empty or all-unlabelled map).
     pub fn max_id(&self) -> u16 {
         self.data.iter().copied().max().unwrap_or(0)
+    }
+}
+
+#[cfg(test)]
+mod finite_tests {
+    use super::*;
+
+    /// The blocked scan finds the same first index as a plain search, for
+    /// NaN/±Inf at the start, the end, block and chunk edges, and with two
+    /// bad values (the first wins), also past the parallel chunk size.
+    #[test]
+    fn first_non_finite_matches_plain_search() {
+        for len in [0usize, 1, 31, 32, 33, 100, (1 << 18) + 77, 3 << 18] {
+            let mut v: Vec<f32> = (0..len).map(|i| (i as f32 * 0.37).sin() * 1e30).collect();
+            // Largest finite values and subnormals are finite.
+            if len > 2 {
+                v[1] = f32::MAX;
+                v[2] = -f32::MIN_POSITIVE / 2.0;
+            }
+            assert_eq!(first_non_finite(&v), None);
+            let mut spots = vec![0, len / 2, len.saturating_sub(1), 31, 32, 63, 64];
+            spots.extend([(1 << 18) - 1, 1 << 18, (1 << 18) + 1, 2 << 18]);
+            for &at in spots.iter().filter(|&&a| a < len) {
+                for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -f32::NAN] {
+                    let mut w = v.clone();
+                    w[at] = bad;
+                    assert_eq!(first_non_finite(&w), Some(at), "len {len} at {at}");
+                    if at + 5 < len {
+                        w[at + 5] = f32::NAN;
+                        assert_eq!(first_non_finite(&w), Some(at));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn check_finite_names_channel_and_pixel() {
+        let mut im = Image::zeros(7, 5, 3);
+        im.check_finite("x").unwrap();
+        for (c, x, y) in [(0, 0, 0), (1, 3, 2), (2, 6, 4)] {
+            let mut b = im.clone();
+            b.set(c, x, y, f32::INFINITY);
+            let e = b.check_finite("test image").unwrap_err().to_string();
+            assert!(e.contains("test image"), "{e}");
+            assert!(
+                e.contains(&format!("inf at channel {c}, pixel ({x}, {y})")),
+                "{e}"
+            );
+        }
+        im.data[0] = f32::NAN;
+        im.data[20] = f32::NAN;
+        let e = im.check_finite("y").unwrap_err().to_string();
+        assert!(e.contains("NaN at channel 0, pixel (0, 0)"), "{e}");
     }
 }

@@ -212,7 +212,7 @@ impl GaussianMap {
                     ),
                 ));
             }
-            if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+            if let Some(k) = crate::img::first_non_finite(v) {
                 return Err(Error::invalid(
                     "gaussian map",
                     format!(
@@ -232,12 +232,17 @@ impl GaussianMap {
                 ),
             ));
         }
-        for i in 0..n {
-            let q = &self.quats[4 * i..4 * i + 4];
-            if q.iter().map(|v| v * v).sum::<f32>() < 1e-20 {
+        // Branch-free test per block of Gaussians (it vectorises); the first
+        // bad one is located only when a block holds one.
+        const QBLOCK: usize = 16;
+        let zero = |q: &[f32]| q.iter().map(|v| v * v).sum::<f32>() < 1e-20;
+        for (b, qs) in self.quats.chunks(4 * QBLOCK).enumerate() {
+            let any = qs.chunks_exact(4).fold(false, |acc, q| acc | zero(q));
+            if any {
+                let k = qs.chunks_exact(4).position(zero).unwrap_or(0);
                 return Err(Error::invalid(
                     "gaussian map",
-                    format!("Gaussian {i} has a zero quaternion"),
+                    format!("Gaussian {} has a zero quaternion", b * QBLOCK + k),
                 ));
             }
         }
@@ -412,6 +417,76 @@ mod tests {
         assert_eq!(m.added_at, vec![0, 2]);
         m.means[0] = f32::NAN;
         assert!(m.validate().is_err());
+    }
+
+    /// Every group reports a NaN/±Inf at its first, a middle and its last
+    /// Gaussian (and block edges) with the right index; zero quaternions too.
+    #[test]
+    fn validate_reports_first_bad_gaussian() {
+        let n = 70;
+        let mut m = GaussianMap::new(ScaleKind::Anisotropic, 3);
+        for i in 0..n {
+            let f = i as f32;
+            m.push(
+                [f, 0.5, 1.0],
+                &[-3.0, -2.0, -1.0],
+                [1.0, 0.1 * f, 0.0, 0.0],
+                0.1 * f,
+                [0.5; 3],
+                &[0.0, 1.0, f],
+                i as u32,
+            )
+            .unwrap();
+        }
+        m.validate().unwrap();
+        let groups = [
+            "means",
+            "log_scales",
+            "quats",
+            "opacity_logits",
+            "colors",
+            "semantics",
+        ];
+        for (gi, name) in groups.iter().enumerate() {
+            for g in [0usize, 15, 16, 35, n - 1] {
+                for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+                    let mut b = m.clone();
+                    let v = match gi {
+                        0 => &mut b.means,
+                        1 => &mut b.log_scales,
+                        2 => &mut b.quats,
+                        3 => &mut b.opacity_logits,
+                        4 => &mut b.colors,
+                        _ => &mut b.semantics,
+                    };
+                    let per = v.len() / n;
+                    v[g * per + per - 1] = bad;
+                    // A later bad value must not win.
+                    if g + 1 < n {
+                        v[(g + 1) * per] = f32::NAN;
+                    }
+                    let e = b.validate().unwrap_err().to_string();
+                    assert!(
+                        e.contains(&format!(
+                            "group `{name}`: non-finite value {bad} at Gaussian {g}"
+                        )),
+                        "{e}"
+                    );
+                }
+            }
+        }
+        for g in [0usize, 15, 16, 17, n - 1] {
+            let mut b = m.clone();
+            b.quats[4 * g..4 * g + 4].fill(0.0);
+            if g + 2 < n {
+                b.quats[4 * (g + 2)..4 * (g + 2) + 4].fill(0.0);
+            }
+            let e = b.validate().unwrap_err().to_string();
+            assert!(
+                e.contains(&format!("Gaussian {g} has a zero quaternion")),
+                "{e}"
+            );
+        }
     }
 
     #[test]
