@@ -29,7 +29,18 @@ struct Active<'a> {
     plane: &'a [f32],
 }
 
-fn collect_active<'a>(saved: &Saved, grads: &'a ImageGrads) -> Result<Vec<Active<'a>>> {
+/// A given upstream image with the name its errors use.
+type Named<'a> = (String, &'a Image);
+
+/// Shape-checks the given upstream images and lists their channels. Their
+/// finiteness is checked later, fused into the per-tile gather (one pass
+/// over the images instead of two); [`check_finite_all`] then gives the
+/// exact error. An error here first reports a non-finite value in an
+/// earlier image, as a check of each image in turn would.
+fn collect_active<'a>(
+    saved: &Saved,
+    grads: &'a ImageGrads,
+) -> Result<(Vec<Active<'a>>, Vec<Named<'a>>)> {
     let intr = saved.intr.expect("checked by caller");
     let (w, h) = (intr.width, intr.height);
     let l = &saved.layout;
@@ -41,25 +52,51 @@ fn collect_active<'a>(saved: &Saved, grads: &'a ImageGrads) -> Result<Vec<Active
         ("semantics", &grads.semantics, l.semantics, l.num_classes),
     ];
     let mut out = Vec::new();
+    let mut named: Vec<Named> = Vec::new();
     for (name, img, off, k) in groups {
         let Some(img) = img else { continue };
         let what = format!("{name} gradient image");
         let Some(off) = off else {
+            check_finite_all(&named)?;
             return Err(Error::invalid(
                 what,
                 "given, but this image was not rendered (see RenderRequest)",
             ));
         };
-        img.check_shape(&what, w, h, k)?;
-        img.check_finite(&what)?;
+        if let Err(e) = img.check_shape(&what, w, h, k) {
+            check_finite_all(&named)?;
+            return Err(e);
+        }
         for c in 0..k {
             out.push(Active {
                 feat: off + c,
                 plane: img.plane(c),
             });
         }
+        named.push((what, img));
     }
-    Ok(out)
+    Ok((out, named))
+}
+
+/// The first non-finite value of the images, in order, as an error.
+fn check_finite_all(named: &[Named]) -> Result<()> {
+    named
+        .iter()
+        .try_for_each(|(what, img)| img.check_finite(what))
+}
+
+/// Bit 31 of `(bits & EXP) + 2²³` is set exactly for NaN and ±Inf, so an OR
+/// of these over many values flags any non-finite one without a branch.
+#[inline(always)]
+fn non_finite_bit(v: f32) -> u32 {
+    (v.to_bits() & 0x7f80_0000) + 0x0080_0000
+}
+
+/// Per-worker tile inputs, reused from tile to tile.
+struct Scratch {
+    g: Vec<f32>,
+    t_final: Vec<f32>,
+    last: Vec<u32>,
 }
 
 pub(crate) fn backward(
@@ -70,12 +107,13 @@ pub(crate) fn backward(
     grads: &ImageGrads,
     want: GradRequest,
 ) -> Result<(Gradients, BackwardTimings)> {
-    let active = collect_active(saved, grads)?;
-    let mut result = Gradients {
-        params: want.params.then(|| MapGrads::zeros_like(map)),
-        pose: want.pose.then_some([0.0; 6]),
-    };
+    let (active, named) = collect_active(saved, grads)?;
     if (!want.params && !want.pose) || active.is_empty() || saved.ids.is_empty() {
+        check_finite_all(&named)?;
+        let result = Gradients {
+            params: want.params.then(|| MapGrads::zeros_like(map)),
+            pose: want.pose.then_some([0.0; 6]),
+        };
         return Ok((result, BackwardTimings::default()));
     }
     let t0 = Instant::now();
@@ -102,43 +140,86 @@ pub(crate) fn backward(
         rest = b;
     }
     let nap = forward::padded(nact);
-    slices.into_par_iter().enumerate().for_each(|(t, out)| {
-        let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
-        if a == b {
-            return;
-        }
-        let (ox, oy) = ((t % bins.tiles_x) * TILE, (t / bins.tiles_x) * TILE);
-        let mut g = vec![0.0f32; nap * TILE_PIXELS];
-        let mut t_final = vec![1.0f32; TILE_PIXELS];
-        let mut last = vec![0u32; TILE_PIXELS];
-        let nx = TILE.min(w - ox);
-        for ly in 0..TILE.min(h - oy) {
-            let src = (oy + ly) * w + ox;
-            let dst = ly * TILE;
-            t_final[dst..dst + nx].copy_from_slice(&saved.final_t[src..src + nx]);
-            last[dst..dst + nx].copy_from_slice(&saved.last[src..src + nx]);
-            for (c, act) in active.iter().enumerate() {
-                for x in 0..nx {
-                    g[(dst + x) * nap + c] = act.plane[src + x];
+    let new_scratch = || Scratch {
+        // Padding channels (≥ nact) stay zero: only active ones are written.
+        g: vec![0.0f32; nap * TILE_PIXELS],
+        t_final: vec![1.0f32; TILE_PIXELS],
+        last: vec![0u32; TILE_PIXELS],
+    };
+    let flags = slices
+        .into_par_iter()
+        .enumerate()
+        .map_init(new_scratch, |sc, (t, out)| {
+            let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
+            let (ox, oy) = ((t % bins.tiles_x) * TILE, (t / bins.tiles_x) * TILE);
+            let nx = TILE.min(w - ox);
+            let ny = TILE.min(h - oy);
+            let mut flag = 0u32;
+            if a == b {
+                // Nothing to differentiate, but its upstream pixels are
+                // still checked for finiteness.
+                for act in &active {
+                    for ly in 0..ny {
+                        let src = (oy + ly) * w + ox;
+                        let row = &act.plane[src..src + nx];
+                        flag |= row.iter().fold(0, |f, &v| f | non_finite_bit(v));
+                    }
+                }
+                return flag;
+            }
+            if nx < TILE || ny < TILE {
+                // Pixels outside the image: no gradient, T = 1, no splat.
+                sc.g.fill(0.0);
+                sc.t_final.fill(1.0);
+                sc.last.fill(0);
+            }
+            for ly in 0..ny {
+                let src = (oy + ly) * w + ox;
+                let dst = ly * TILE;
+                sc.t_final[dst..dst + nx].copy_from_slice(&saved.final_t[src..src + nx]);
+                sc.last[dst..dst + nx].copy_from_slice(&saved.last[src..src + nx]);
+                // Planar rows to the pixel-major tile buffer, one channel at
+                // a time (contiguous loads, stores into the cached tile).
+                let g = &mut sc.g[dst * nap..(dst + nx) * nap];
+                for (c, act) in active.iter().enumerate() {
+                    let row = &act.plane[src..src + nx];
+                    for (p, &v) in g.chunks_exact_mut(nap).zip(row) {
+                        p[c] = v;
+                        flag |= non_finite_bit(v);
+                    }
                 }
             }
-        }
-        backward::backward_tile(
-            &TileIn {
-                records: &saved.records[a * R_STRIDE..b * R_STRIDE],
-                feats: &saved.feats,
-                nfp: saved.nfp,
-                active: &feat_idx,
-                g: &g,
-                t_final: &t_final,
-                last: &last,
-                ox,
-                oy,
-            },
-            out,
-        );
-    });
+            backward::backward_tile(
+                &TileIn {
+                    records: &saved.records[a * R_STRIDE..b * R_STRIDE],
+                    feats: &saved.feats,
+                    nfp: saved.nfp,
+                    active: &feat_idx,
+                    g: &sc.g,
+                    t_final: &sc.t_final,
+                    last: &sc.last,
+                    ox,
+                    oy,
+                },
+                out,
+            );
+            flag
+        })
+        .reduce(|| 0, |a, b| a | b);
+    if flags & 0x8000_0000 != 0 {
+        INST_SCRATCH.with(|c| *c.borrow_mut() = inst_grads);
+        check_finite_all(&named)?;
+        // The fused check and `check_finite` test the same pixels.
+        return Err(Error::invalid(
+            "render backward",
+            "non-finite upstream gradient",
+        ));
+    }
     let t1 = Instant::now();
+    let mut result = Gradients {
+        params: want.params.then(|| MapGrads::zeros_like(map)),
+        pose: want.pose.then_some([0.0; 6]),
+    };
     let l = saved.layout;
     // Per visible splat (depth order): fixed-order sum of its instances, then
     // the projection backward. Feature sums go straight into one flat buffer
@@ -301,4 +382,105 @@ fn scatter_params(
             }
         },
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::ScaleKind;
+    use crate::render::{RenderRequest, render, render_backward};
+
+    /// The finiteness check fused into the tile gather reports exactly what
+    /// checking each upstream image in turn would: for NaN/±Inf in covered,
+    /// empty and partial edge tiles, in every image, and ahead of a later
+    /// image's shape error or when no gradient is wanted.
+    #[test]
+    fn fused_upstream_check_matches_check_finite() {
+        let k = Intrinsics::new(30.0, 30.0, 19.5, 17.0, 40, 35).unwrap();
+        let mut m = GaussianMap::new(ScaleKind::Isotropic, 2);
+        // Splats near the top-left only, so most tiles are empty.
+        for i in 0..6 {
+            let f = i as f32;
+            m.push(
+                [-0.4 + 0.05 * f, -0.3 + 0.04 * f, 1.0],
+                &[-3.5],
+                [1.0, 0.0, 0.0, 0.0],
+                0.5,
+                [0.2, 0.5, 0.1 * f],
+                &[f, -f],
+                0,
+            )
+            .unwrap();
+        }
+        // One in the partial bottom-right tile.
+        m.push(
+            [0.583, 0.533, 1.0],
+            &[-3.5],
+            [1.0, 0.0, 0.0, 0.0],
+            0.5,
+            [0.3; 3],
+            &[1.0, 2.0],
+            0,
+        )
+        .unwrap();
+        let (out, saved) = render(&m, &k, &Pose::IDENTITY, &RenderRequest::ALL).unwrap();
+        // Tiles 0 and 8 (partial corner) have splats, 2 and 6 (partial) none.
+        let n = |t: usize| saved.bins.tile_offsets[t + 1] - saved.bins.tile_offsets[t];
+        assert!(n(0) > 0 && n(8) > 0 && n(2) == 0 && n(6) == 0);
+        let filled = |o: &Option<Image>| {
+            o.as_ref().map(|im| {
+                let mut g = im.clone();
+                for (i, v) in g.data.iter_mut().enumerate() {
+                    *v = (i % 7) as f32 * 0.1 - 0.3;
+                }
+                g
+            })
+        };
+        let base = ImageGrads {
+            color: filled(&out.color),
+            depth: filled(&out.depth),
+            semantics: filled(&out.semantics),
+            ..Default::default()
+        };
+        let want = GradRequest {
+            params: true,
+            pose: true,
+        };
+        let run = |g: &ImageGrads, want| {
+            render_backward(&m, &k, &Pose::IDENTITY, &saved, g, want).map(|_| ())
+        };
+        run(&base, want).unwrap();
+        // (x, y): covered tiles, empty tiles (one partial), the partial corner.
+        for (x, y) in [(0, 0), (5, 4), (35, 5), (39, 34), (33, 32), (3, 33)] {
+            for which in 0..3 {
+                for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+                    let mut g = base.clone();
+                    let (img, name) = match which {
+                        0 => (g.color.as_mut().unwrap(), "colour"),
+                        1 => (g.depth.as_mut().unwrap(), "depth"),
+                        _ => (g.semantics.as_mut().unwrap(), "semantics"),
+                    };
+                    let c = img.channels - 1;
+                    img.set(c, x, y, bad);
+                    let expect = img
+                        .check_finite(&format!("{name} gradient image"))
+                        .unwrap_err()
+                        .to_string();
+                    for w in [want, GradRequest::default()] {
+                        let e = run(&g, w).unwrap_err().to_string();
+                        assert_eq!(e, expect);
+                    }
+                    // An earlier image's bad value wins over a later shape error.
+                    if which == 0 {
+                        g.semantics = Some(Image::zeros(3, 3, 2));
+                        assert_eq!(run(&g, want).unwrap_err().to_string(), expect);
+                    }
+                }
+            }
+        }
+        // A later image's shape error still wins over nothing bad earlier.
+        let mut g = base.clone();
+        g.semantics = Some(Image::zeros(3, 3, 2));
+        assert!(run(&g, want).unwrap_err().to_string().contains("semantics"));
+    }
 }
