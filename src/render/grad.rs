@@ -217,7 +217,7 @@ pub(crate) fn backward(
     }
     let t1 = Instant::now();
     let mut result = Gradients {
-        params: want.params.then(|| MapGrads::zeros_like(map)),
+        params: want.params.then(|| par_zeros_like(map)),
         pose: want.pose.then_some([0.0; 6]),
     };
     let l = saved.layout;
@@ -304,6 +304,19 @@ pub(crate) fn backward(
             project: (t2 - t1).as_secs_f64(),
         },
     ))
+}
+
+/// [`MapGrads::zeros_like`], zero-filled in parallel (tens of MB).
+fn par_zeros_like(map: &GaussianMap) -> MapGrads {
+    let z = |v: &Vec<f32>| super::pool::par_zeroed(v.len());
+    MapGrads {
+        means: z(&map.means),
+        log_scales: z(&map.log_scales),
+        quats: z(&map.quats),
+        opacity_logits: z(&map.opacity_logits),
+        colors: z(&map.colors),
+        semantics: z(&map.semantics),
+    }
 }
 
 /// Splits `v` (`k` floats per Gaussian) into the id ranges starting at `cuts`

@@ -328,8 +328,10 @@ fn pack_features(
     splats: &[Splat],
     nfp: usize,
 ) -> Vec<f32> {
-    let mut feats = pool::take_zeroed(splats.len() * nfp);
+    // Every row is fully written below (features, then zero padding).
+    let mut feats = pool::take_for_overwrite(splats.len() * nfp);
     let c = map.num_classes;
+    let nfeat = layout.nfeat;
     feats
         .par_chunks_mut(nfp)
         .with_min_len(1024)
@@ -351,6 +353,8 @@ fn pack_features(
             if let Some(o) = layout.semantics {
                 f[o..o + c].copy_from_slice(&map.semantics[c * id..c * (id + 1)]);
             }
+            // The layout's features are exactly 0..nfeat.
+            f[nfeat..].fill(0.0);
         });
     feats
 }
@@ -406,7 +410,22 @@ fn rasterize(
     w: usize,
     h: usize,
 ) -> (RenderOutput, Vec<f32>, Vec<u32>, u64) {
-    let mk = |off: Option<usize>, k: usize| off.map(|o| (o, Image::zeros(w, h, k)));
+    // Every pixel of these is written by its tile below; the parallel zero
+    // fill only keeps it off one core.
+    let mk = |off: Option<usize>, k: usize| {
+        off.map(|o| {
+            let data = pool::par_zeroed(w * h * k);
+            (
+                o,
+                Image {
+                    width: w,
+                    height: h,
+                    channels: k,
+                    data,
+                },
+            )
+        })
+    };
     let mut imgs = [
         mk(layout.color, 3),
         mk(layout.depth, 1),
@@ -414,9 +433,8 @@ fn rasterize(
         mk(layout.silhouette, 1),
         mk(layout.semantics, layout.num_classes),
     ];
-    // Every pixel of these is written by its tile below.
-    let mut final_t = vec![0.0f32; w * h];
-    let mut last = vec![0u32; w * h];
+    let mut final_t = pool::par_zeroed::<f32>(w * h);
+    let mut last = pool::par_zeroed::<u32>(w * h);
     let (tiles_x, tiles_y) = (bins.tiles_x, bins.tiles_y);
     let tasks_x = tiles_x.div_ceil(TASK_TILES);
     let mut tasks: Vec<Task> = (0..tiles_y * tasks_x)

@@ -4,6 +4,7 @@
 //! of the same size. Every buffer is zero-filled or fully overwritten before
 //! use, so reuse never changes a result.
 
+use rayon::prelude::*;
 use std::sync::Mutex;
 
 /// Buffers kept at most (a forward keeps two alive in its `Saved`).
@@ -13,20 +14,26 @@ const MIN_LEN: usize = 1 << 16;
 
 static POOL: Mutex<Vec<Vec<f32>>> = Mutex::new(Vec::new());
 
-/// A vector of `len` zeros, in a recycled allocation when one is big enough.
-pub(crate) fn take_zeroed(len: usize) -> Vec<f32> {
-    let mut v = recycled(len);
-    v.clear();
-    v.resize(len, 0.0);
-    v
-}
-
 /// A vector of `len` floats with unspecified (finite, initialised) contents,
 /// for callers that overwrite every element: skips the zero fill.
 pub(crate) fn take_for_overwrite(len: usize) -> Vec<f32> {
     let mut v = recycled(len);
     v.truncate(len);
     v.resize(len, 0.0);
+    v
+}
+
+/// A fresh vector of `len` zeros (`T::default()`), filled in parallel over
+/// fixed-size chunks: for the multi-MB buffers that leave the renderer
+/// (images, gradients), where a serial zero fill (or its page faults) would
+/// run on one core.
+pub(crate) fn par_zeroed<T: Copy + Default + Send + Sync>(len: usize) -> Vec<T> {
+    let mut v = Vec::new();
+    (0..len)
+        .into_par_iter()
+        .with_min_len(1 << 15)
+        .map(|_| T::default())
+        .collect_into_vec(&mut v);
     v
 }
 
@@ -70,14 +77,16 @@ mod tests {
     use super::*;
 
     #[test]
-    fn recycled_buffers_come_back_zeroed() {
-        let mut v = take_zeroed(MIN_LEN + 5);
+    fn recycled_and_parallel_buffers_have_the_asked_length() {
+        let mut v = take_for_overwrite(MIN_LEN + 5);
+        assert_eq!(v.len(), MIN_LEN + 5);
         v.iter_mut().for_each(|x| *x = 7.0);
         give(v);
-        let w = take_zeroed(MIN_LEN + 3);
-        assert_eq!(w.len(), MIN_LEN + 3);
-        assert!(w.iter().all(|&x| x == 0.0));
-        give(w);
         assert_eq!(take_for_overwrite(MIN_LEN + 9).len(), MIN_LEN + 9);
+        for n in [0, 5, (1 << 15) + 3, 1 << 17] {
+            let z = par_zeroed::<u32>(n);
+            assert_eq!(z.len(), n);
+            assert!(z.iter().all(|&x| x == 0));
+        }
     }
 }
