@@ -6,6 +6,7 @@
 
 use super::project::Splat;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU32, Ordering};
 
 /// Tile edge in pixels.
 pub const TILE: usize = 16;
@@ -39,7 +40,17 @@ fn tile_rect(s: &Splat) -> [usize; 4] {
     ]
 }
 
+/// Ranks per binning chunk: fixed, so the parallel split never depends on
+/// the thread count (the result does not depend on it either way).
+const CHUNK: usize = 8192;
+
 /// Bins `splats` (already culled) for a `width × height` image.
+///
+/// After the depth sort this is a parallel counting sort: fixed chunks of
+/// depth ranks count their instances per tile, a prefix over (tile, chunk)
+/// gives every chunk its first slot in each tile, and each chunk then
+/// writes its instances. The slots come out exactly as a serial pass over
+/// the ranks in depth order would assign them.
 pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
     let tiles_x = width.div_ceil(TILE);
     let tiles_y = height.div_ceil(TILE);
@@ -53,42 +64,93 @@ pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
         .collect();
     // Keys are unique, so an unstable sort is deterministic.
     keys.par_sort_unstable();
-    let order: Vec<u32> = keys.par_iter().map(|k| (k & 0xffff_ffff) as u32).collect();
-    let mut counts = vec![0usize; ntiles + 1];
+    // Order and tile rectangle per depth rank (one read of each splat).
+    let (order, rects): (Vec<u32>, Vec<[u32; 4]>) = keys
+        .par_iter()
+        .map(|k| {
+            let pos = (k & 0xffff_ffff) as u32;
+            let [x0, x1, y0, y1] = tile_rect(&splats[pos as usize]);
+            (pos, [x0 as u32, x1 as u32, y0 as u32, y1 as u32])
+        })
+        .unzip();
+    let n_of = |r: &[u32; 4]| ((r[1] - r[0] + 1) * (r[3] - r[2] + 1)) as usize;
     let mut splat_offsets = Vec::with_capacity(order.len() + 1);
     splat_offsets.push(0);
-    for &k in &order {
-        let [tx0, tx1, ty0, ty1] = tile_rect(&splats[k as usize]);
-        for ty in ty0..=ty1 {
-            for tx in tx0..=tx1 {
-                counts[ty * tiles_x + tx + 1] += 1;
-            }
-        }
-        let n = (tx1 - tx0 + 1) * (ty1 - ty0 + 1);
-        splat_offsets.push(splat_offsets.last().copied().unwrap_or(0) + n);
+    let mut acc = 0usize;
+    for r in &rects {
+        acc += n_of(r);
+        splat_offsets.push(acc);
     }
+    let total = acc;
+    // Per chunk: instances per tile.
+    let counts: Vec<Vec<u32>> = rects
+        .par_chunks(CHUNK)
+        .map(|rs| {
+            let mut c = vec![0u32; ntiles];
+            for r in rs {
+                for ty in r[2]..=r[3] {
+                    let row = ty as usize * tiles_x;
+                    for tx in r[0]..=r[1] {
+                        c[row + tx as usize] += 1;
+                    }
+                }
+            }
+            c
+        })
+        .collect();
+    // Tile offsets, and each chunk's first slot in every tile (tile-major,
+    // chunks in depth order within a tile).
+    let mut tile_offsets = vec![0usize; ntiles + 1];
+    let mut cursors: Vec<Vec<u32>> = vec![vec![0u32; ntiles]; counts.len()];
+    let mut slot = 0usize;
     for t in 0..ntiles {
-        counts[t + 1] += counts[t];
-    }
-    let tile_offsets = counts;
-    let total = tile_offsets[ntiles];
-    let mut cursor = tile_offsets[..ntiles].to_vec();
-    let mut inst_splat = vec![0u32; total];
-    let mut splat_slots = vec![0u32; total];
-    let mut j = 0;
-    for (rank, &k) in order.iter().enumerate() {
-        let [tx0, tx1, ty0, ty1] = tile_rect(&splats[k as usize]);
-        for ty in ty0..=ty1 {
-            for tx in tx0..=tx1 {
-                let t = ty * tiles_x + tx;
-                let slot = cursor[t];
-                cursor[t] += 1;
-                inst_splat[slot] = rank as u32;
-                splat_slots[j] = slot as u32;
-                j += 1;
-            }
+        tile_offsets[t] = slot;
+        for (cur, c) in cursors.iter_mut().zip(&counts) {
+            cur[t] = slot as u32;
+            slot += c[t] as usize;
         }
     }
+    tile_offsets[ntiles] = slot;
+    debug_assert_eq!(slot, total);
+    // Each slot is written by exactly one chunk; relaxed atomic stores are
+    // plain stores on x86-64 and keep the scattered writes safe.
+    let inst: Vec<AtomicU32> = (0..total)
+        .into_par_iter()
+        .with_min_len(1 << 14)
+        .map(|_| AtomicU32::new(0))
+        .collect();
+    let mut splat_slots = vec![0u32; total];
+    // Chunk j owns splat_slots[splat_offsets[j·CHUNK]..] up to the next chunk.
+    let mut parts: Vec<&mut [u32]> = Vec::with_capacity(cursors.len());
+    let mut rest = &mut splat_slots[..];
+    for j in 0..cursors.len() {
+        let end = ((j + 1) * CHUNK).min(rects.len());
+        let n = splat_offsets[end] - splat_offsets[j * CHUNK];
+        let (a, b) = std::mem::take(&mut rest).split_at_mut(n);
+        parts.push(a);
+        rest = b;
+    }
+    parts
+        .into_par_iter()
+        .zip(cursors.into_par_iter())
+        .enumerate()
+        .for_each(|(j, (slots, mut cur))| {
+            let mut i = 0;
+            for (rank, r) in rects.iter().enumerate().skip(j * CHUNK).take(CHUNK) {
+                for ty in r[2]..=r[3] {
+                    let row = ty as usize * tiles_x;
+                    for tx in r[0]..=r[1] {
+                        let t = row + tx as usize;
+                        let s = cur[t];
+                        cur[t] += 1;
+                        inst[s as usize].store(rank as u32, Ordering::Relaxed);
+                        slots[i] = s;
+                        i += 1;
+                    }
+                }
+            }
+        });
+    let inst_splat: Vec<u32> = inst.into_iter().map(AtomicU32::into_inner).collect();
     Bins {
         tiles_x,
         tiles_y,
@@ -97,5 +159,114 @@ pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
         order,
         splat_offsets,
         splat_slots,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The straightforward serial binning (global sort, serial count and
+    /// scatter in depth order) the parallel one must reproduce exactly.
+    fn reference_bin(splats: &[Splat], width: usize, height: usize) -> Bins {
+        let tiles_x = width.div_ceil(TILE);
+        let tiles_y = height.div_ceil(TILE);
+        let ntiles = tiles_x * tiles_y;
+        // z ≥ NEAR > 0, so the IEEE bit pattern orders like the value. `splats`
+        // is in Gaussian-index order, so its position breaks ties by index.
+        let mut keys: Vec<u64> = splats
+            .par_iter()
+            .enumerate()
+            .map(|(k, s)| ((s.z.to_bits() as u64) << 32) | k as u64)
+            .collect();
+        // Keys are unique, so an unstable sort is deterministic.
+        keys.par_sort_unstable();
+        let order: Vec<u32> = keys.par_iter().map(|k| (k & 0xffff_ffff) as u32).collect();
+        let mut counts = vec![0usize; ntiles + 1];
+        let mut splat_offsets = Vec::with_capacity(order.len() + 1);
+        splat_offsets.push(0);
+        for &k in &order {
+            let [tx0, tx1, ty0, ty1] = tile_rect(&splats[k as usize]);
+            for ty in ty0..=ty1 {
+                for tx in tx0..=tx1 {
+                    counts[ty * tiles_x + tx + 1] += 1;
+                }
+            }
+            let n = (tx1 - tx0 + 1) * (ty1 - ty0 + 1);
+            splat_offsets.push(splat_offsets.last().copied().unwrap_or(0) + n);
+        }
+        for t in 0..ntiles {
+            counts[t + 1] += counts[t];
+        }
+        let tile_offsets = counts;
+        let total = tile_offsets[ntiles];
+        let mut cursor = tile_offsets[..ntiles].to_vec();
+        let mut inst_splat = vec![0u32; total];
+        let mut splat_slots = vec![0u32; total];
+        let mut j = 0;
+        for (rank, &k) in order.iter().enumerate() {
+            let [tx0, tx1, ty0, ty1] = tile_rect(&splats[k as usize]);
+            for ty in ty0..=ty1 {
+                for tx in tx0..=tx1 {
+                    let t = ty * tiles_x + tx;
+                    let slot = cursor[t];
+                    cursor[t] += 1;
+                    inst_splat[slot] = rank as u32;
+                    splat_slots[j] = slot as u32;
+                    j += 1;
+                }
+            }
+        }
+        Bins {
+            tiles_x,
+            tiles_y,
+            tile_offsets,
+            inst_splat,
+            order,
+            splat_offsets,
+            splat_slots,
+        }
+    }
+
+    fn splat(z: f32, bbox: [u32; 4]) -> Splat {
+        Splat {
+            z,
+            px: 0.0,
+            py: 0.0,
+            conic: [1.0, 0.0, 1.0],
+            opacity: 0.5,
+            bbox,
+        }
+    }
+
+    #[test]
+    fn parallel_binning_matches_serial_reference() {
+        let (w, h) = (211usize, 150usize);
+        for n in [0usize, 1, 7, CHUNK - 1, CHUNK, 3 * CHUNK + 123] {
+            // Pseudo-random boxes and depths, with repeated depths (ties).
+            let mut state = 12345u64 + n as u64;
+            let mut next = |m: u32| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((state >> 33) as u32) % m
+            };
+            let splats: Vec<Splat> = (0..n)
+                .map(|_| {
+                    let (x0, y0) = (next(w as u32), next(h as u32));
+                    let x1 = (x0 + next(40)).min(w as u32 - 1);
+                    let y1 = (y0 + next(40)).min(h as u32 - 1);
+                    splat(0.5 + next(300) as f32 * 0.01, [x0, x1, y0, y1])
+                })
+                .collect();
+            let a = bin(&splats, w, h);
+            let b = reference_bin(&splats, w, h);
+            assert_eq!((a.tiles_x, a.tiles_y), (b.tiles_x, b.tiles_y));
+            assert_eq!(a.tile_offsets, b.tile_offsets, "n = {n}");
+            assert_eq!(a.order, b.order);
+            assert_eq!(a.inst_splat, b.inst_splat, "n = {n}");
+            assert_eq!(a.splat_offsets, b.splat_offsets);
+            assert_eq!(a.splat_slots, b.splat_slots, "n = {n}");
+        }
     }
 }
