@@ -3,10 +3,11 @@
 //! instances in a fixed (row-major tile) order, then the projection backward
 //! and the f64 pose sum, both in Gaussian-index order.
 
-use super::backward::{self, G_FEAT, G_O, G_PX, G_PY, G_QA, G_QB, G_QC, TileIn};
+use super::backward::{self, G_FEAT, TileIn};
 use super::bin::{TILE, TILE_PIXELS};
 use super::forward::{self, R_STRIDE};
-use super::project::{self, Cam, ParamGrad, SplatGrad};
+use super::project::Cam;
+use super::reduce;
 use super::{BackwardTimings, GradRequest, Gradients, ImageGrads, Saved};
 use crate::geom::{Intrinsics, Pose};
 use crate::img::Image;
@@ -18,8 +19,6 @@ use std::time::Instant;
 thread_local! {
     /// Per-instance gradient records of the last backward on this thread.
     static INST_SCRATCH: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
-    /// Per-splat projection-backward results of the last backward.
-    static PARAM_SCRATCH: std::cell::RefCell<Vec<ParamGrad>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// One active upstream channel: which record feature it multiplies, and its
@@ -220,82 +219,23 @@ pub(crate) fn backward(
         params: want.params.then(|| par_zeros_like(map)),
         pose: want.pose.then_some([0.0; 6]),
     };
-    let l = saved.layout;
-    // Per visible splat (depth order): fixed-order sum of its instances, then
-    // the projection backward. Feature sums go straight into one flat buffer
-    // (no per-splat allocation).
-    let nvis = bins.order.len();
-    // Every splat's row is overwritten below.
-    let mut dsum = super::pool::take_for_overwrite(nvis * nact);
-    let mut per_splat = PARAM_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
-    // Visited in Gaussian-index order (the projected list's), so the map is
-    // read and the gradients written in order; each splat finds its
-    // instances through its depth rank.
-    let mut rank_of = vec![0u32; nvis];
-    for (rank, &pos) in bins.order.iter().enumerate() {
-        rank_of[pos as usize] = rank as u32;
-    }
-    dsum.par_chunks_mut(nact)
-        .with_min_len(256)
-        .enumerate()
-        .map_init(
-            || vec![0.0f32; gstride],
-            |sum, (pos, dfeat)| {
-                let rank = rank_of[pos] as usize;
-                let id = saved.ids[pos] as usize;
-                sum.iter_mut().for_each(|v| *v = 0.0);
-                // Instances are scattered over the tiles' buffers: fetch a
-                // later splat's records ahead so the misses overlap.
-                let ahead = rank_of[(pos + forward::PREFETCH_AHEAD).min(nvis - 1)] as usize;
-                for &slot in
-                    &bins.splat_slots[bins.splat_offsets[ahead]..bins.splat_offsets[ahead + 1]]
-                {
-                    let s = slot as usize * gstride;
-                    forward::prefetch(&inst_grads[s..s + gstride]);
-                }
-                for &slot in
-                    &bins.splat_slots[bins.splat_offsets[rank]..bins.splat_offsets[rank + 1]]
-                {
-                    let r = &inst_grads[slot as usize * gstride..(slot as usize + 1) * gstride];
-                    for (s, v) in sum.iter_mut().zip(r) {
-                        *s += v;
-                    }
-                }
-                dfeat.copy_from_slice(&sum[G_FEAT..]);
-                let z = project::camera_point(map, id, &cam).z;
-                let mut dz = 0.0;
-                for (c, &fi) in feat_idx.iter().enumerate() {
-                    if l.depth == Some(fi) {
-                        dz += sum[G_FEAT + c];
-                    }
-                    if l.depth2 == Some(fi) {
-                        dz += 2.0 * z * sum[G_FEAT + c];
-                    }
-                }
-                let sg = SplatGrad {
-                    px: sum[G_PX],
-                    py: sum[G_PY],
-                    conic: [sum[G_QA], sum[G_QB], sum[G_QC]],
-                    opacity: sum[G_O],
-                    z: dz,
-                };
-                project::project_backward(map, id, &cam, &sg)
-            },
-        )
-        .collect_into_vec(&mut per_splat);
-    if let Some(pg) = result.params.as_mut() {
-        scatter_params(pg, map, &saved.ids, &per_splat, &dsum, &feat_idx, &l);
-    }
-    if let Some(p) = result.pose.as_mut() {
-        for g in &per_splat {
-            for (acc, v) in p.iter_mut().zip(&g.pose) {
-                *acc += v;
-            }
-        }
+    let pose = reduce::reduce(
+        &reduce::ReduceIn {
+            map,
+            cam: &cam,
+            bins,
+            ids: &saved.ids,
+            layout: &saved.layout,
+            feat_idx: &feat_idx,
+            inst_grads: &inst_grads,
+        },
+        result.params.as_mut(),
+        want.pose,
+    );
+    if let Some(p) = pose {
+        result.pose = Some(p);
     }
     INST_SCRATCH.with(|c| *c.borrow_mut() = inst_grads);
-    PARAM_SCRATCH.with(|c| *c.borrow_mut() = per_splat);
-    super::pool::give(dsum);
     let t2 = Instant::now();
     Ok((
         result,
@@ -317,84 +257,6 @@ fn par_zeros_like(map: &GaussianMap) -> MapGrads {
         colors: z(&map.colors),
         semantics: z(&map.semantics),
     }
-}
-
-/// Splits `v` (`k` floats per Gaussian) into the id ranges starting at `cuts`
-/// (ascending, `cuts[0] = 0`; the last range runs to the end).
-fn split_by_id<'a>(v: &'a mut [f32], k: usize, cuts: &[usize]) -> Vec<&'a mut [f32]> {
-    let mut out = Vec::with_capacity(cuts.len());
-    let mut rest = v;
-    for w in cuts.windows(2) {
-        let (a, b) = std::mem::take(&mut rest).split_at_mut((w[1] - w[0]) * k);
-        out.push(a);
-        rest = b;
-    }
-    out.push(rest);
-    out
-}
-
-/// Writes each projected splat's parameter gradients (in projected-list
-/// order, `ids` ascending) into `pg`, in parallel over fixed chunks of the
-/// list: each chunk owns the id range up to the next chunk's first id, so
-/// every element is written by exactly one task whatever the thread count.
-fn scatter_params(
-    pg: &mut MapGrads,
-    map: &GaussianMap,
-    ids: &[u32],
-    per_splat: &[ParamGrad],
-    dsum: &[f32],
-    feat_idx: &[usize],
-    l: &super::Layout,
-) {
-    const CHUNK: usize = 4096;
-    let n = map.len();
-    let nact = feat_idx.len();
-    let c = map.num_classes;
-    let nch = ids.len().div_ceil(CHUNK);
-    let cuts: Vec<usize> = (0..nch)
-        .map(|j| if j == 0 { 0 } else { ids[j * CHUNK] as usize })
-        .collect();
-    let k = |v: &Vec<f32>| v.len() / n;
-    let (km, ks, kq, ko, kc, kx) = (
-        k(&pg.means),
-        k(&pg.log_scales),
-        k(&pg.quats),
-        k(&pg.opacity_logits),
-        k(&pg.colors),
-        k(&pg.semantics),
-    );
-    let chunks: Vec<_> = split_by_id(&mut pg.means, km, &cuts)
-        .into_iter()
-        .zip(split_by_id(&mut pg.log_scales, ks, &cuts))
-        .zip(split_by_id(&mut pg.quats, kq, &cuts))
-        .zip(split_by_id(&mut pg.opacity_logits, ko, &cuts))
-        .zip(split_by_id(&mut pg.colors, kc, &cuts))
-        .zip(split_by_id(&mut pg.semantics, kx, &cuts))
-        .collect();
-    chunks.into_par_iter().enumerate().for_each(
-        |(j, (((((means, scales), quats), opac), colors), sem))| {
-            let base = cuts[j];
-            let end = ((j + 1) * CHUNK).min(ids.len());
-            for pos in j * CHUNK..end {
-                let g = &per_splat[pos];
-                let i = ids[pos] as usize - base;
-                means[km * i..km * (i + 1)].copy_from_slice(&g.mean[..km]);
-                scales[ks * i..ks * (i + 1)].copy_from_slice(&g.log_scale[..ks]);
-                quats[kq * i..kq * (i + 1)].copy_from_slice(&g.quat[..kq]);
-                opac[i] = g.opacity_logit;
-                // Feature gradients of the active channels (the rest stay 0).
-                let dfeat = &dsum[pos * nact..(pos + 1) * nact];
-                for (&fi, &v) in feat_idx.iter().zip(dfeat) {
-                    if let Some(o) = l.color.filter(|&o| (o..o + 3).contains(&fi)) {
-                        colors[3 * i + fi - o] = v;
-                    }
-                    if let Some(o) = l.semantics.filter(|&o| (o..o + c).contains(&fi)) {
-                        sem[c * i + fi - o] = v;
-                    }
-                }
-            }
-        },
-    );
 }
 
 #[cfg(test)]

@@ -13,6 +13,7 @@ mod forward;
 mod grad;
 mod pool;
 mod project;
+mod reduce;
 mod window;
 
 pub use bin::TILE;

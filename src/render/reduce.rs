@@ -1,0 +1,230 @@
+//! Backward, second stage: per visible splat, the fixed-order sum of its
+//! instance gradient records (row-major tile order), the projection
+//! backward, and the writes into the map-shaped gradients, fused into one
+//! parallel pass over fixed chunks of the projected list (Gaussian-index
+//! order), so no per-splat intermediate goes through memory. The pose
+//! gradient is the f64 sum of the per-splat contributions in that order.
+
+use super::Layout;
+use super::backward::{G_FEAT, G_O, G_PX, G_PY, G_QA, G_QB, G_QC};
+use super::bin::Bins;
+use super::forward;
+use super::project::{self, Cam, ParamGrad, SplatGrad};
+use crate::map::{GaussianMap, MapGrads};
+use rayon::prelude::*;
+
+/// Splats per parallel task (fixed, so the split never depends on the pool).
+const CHUNK: usize = 2048;
+
+/// What the reduction reads.
+pub(crate) struct ReduceIn<'a> {
+    pub map: &'a GaussianMap,
+    pub cam: &'a Cam,
+    pub bins: &'a Bins,
+    /// Gaussian index per projected splat (ascending).
+    pub ids: &'a [u32],
+    pub layout: &'a Layout,
+    /// Feature index of each active upstream channel.
+    pub feat_idx: &'a [usize],
+    /// Per-instance gradient records, `G_FEAT + feat_idx.len()` floats each.
+    pub inst_grads: &'a [f32],
+}
+
+/// One chunk's share of the map-shaped gradients: the id range from its
+/// first splat's id up to the next chunk's first id.
+struct Part<'a> {
+    means: &'a mut [f32],
+    scales: &'a mut [f32],
+    quats: &'a mut [f32],
+    opac: &'a mut [f32],
+    colors: &'a mut [f32],
+    sem: &'a mut [f32],
+}
+
+/// Splits `v` (`k` floats per Gaussian) into the id ranges starting at `cuts`
+/// (ascending, `cuts[0] = 0`; the last range runs to the end).
+fn split_by_id<'a>(v: &'a mut [f32], k: usize, cuts: &[usize]) -> Vec<&'a mut [f32]> {
+    let mut out = Vec::with_capacity(cuts.len());
+    let mut rest = v;
+    for w in cuts.windows(2) {
+        let (a, b) = std::mem::take(&mut rest).split_at_mut((w[1] - w[0]) * k);
+        out.push(a);
+        rest = b;
+    }
+    out.push(rest);
+    out
+}
+
+/// Where an active channel's gradient goes in [`MapGrads`].
+#[derive(Clone, Copy)]
+enum Dst {
+    /// `colors[3 i + k]`.
+    Color(usize),
+    /// `semantics[C i + k]`.
+    Sem(usize),
+    /// Depth channels: through z only.
+    None,
+}
+
+/// Fills `params` (when given; every visible Gaussian's entries are written,
+/// the rest are left as they are) and returns the pose gradient (when
+/// `want_pose`).
+pub(crate) fn reduce(
+    inp: &ReduceIn,
+    params: Option<&mut MapGrads>,
+    want_pose: bool,
+) -> Option<[f64; 6]> {
+    let map = inp.map;
+    let bins = inp.bins;
+    let ids = inp.ids;
+    let l = inp.layout;
+    let nvis = bins.order.len();
+    let nact = inp.feat_idx.len();
+    let gstride = G_FEAT + nact;
+    let c = map.num_classes;
+    // Visited in Gaussian-index order (the projected list's), so the map is
+    // read and the gradients written in order; each splat finds its
+    // instances through its depth rank.
+    let mut rank_of = vec![0u32; nvis];
+    for (rank, &pos) in bins.order.iter().enumerate() {
+        rank_of[pos as usize] = rank as u32;
+    }
+    let dst: Vec<Dst> = inp
+        .feat_idx
+        .iter()
+        .map(|&fi| match (l.color, l.semantics) {
+            (Some(o), _) if (o..o + 3).contains(&fi) => Dst::Color(fi - o),
+            (_, Some(o)) if (o..o + c).contains(&fi) => Dst::Sem(fi - o),
+            _ => Dst::None,
+        })
+        .collect();
+    let nch = nvis.div_ceil(CHUNK);
+    let cuts: Vec<usize> = (0..nch)
+        .map(|j| if j == 0 { 0 } else { ids[j * CHUNK] as usize })
+        .collect();
+    let n = map.len();
+    let k = |v: &Vec<f32>| v.len() / n.max(1);
+    let (km, ks, kq) = (3, map.scale_kind.dim(), 4);
+    let parts: Vec<Option<Part>> = match params {
+        Some(pg) => {
+            debug_assert_eq!(
+                (k(&pg.means), k(&pg.log_scales), k(&pg.quats)),
+                (km, ks, kq)
+            );
+            let mut m = split_by_id(&mut pg.means, km, &cuts).into_iter();
+            let mut s = split_by_id(&mut pg.log_scales, ks, &cuts).into_iter();
+            let mut q = split_by_id(&mut pg.quats, kq, &cuts).into_iter();
+            let mut o = split_by_id(&mut pg.opacity_logits, 1, &cuts).into_iter();
+            let mut co = split_by_id(&mut pg.colors, 3, &cuts).into_iter();
+            let mut se = split_by_id(&mut pg.semantics, c, &cuts).into_iter();
+            (0..nch)
+                .map(|_| {
+                    Some(Part {
+                        means: m.next()?,
+                        scales: s.next()?,
+                        quats: q.next()?,
+                        opac: o.next()?,
+                        colors: co.next()?,
+                        sem: se.next()?,
+                    })
+                })
+                .collect()
+        }
+        None => (0..nch).map(|_| None).collect(),
+    };
+    // Per-splat pose contributions, summed in order afterwards (f64).
+    let mut poses: Vec<[f64; 6]> = if want_pose {
+        super::pool::par_zeroed(nvis)
+    } else {
+        Vec::new()
+    };
+    let pose_parts: Vec<&mut [[f64; 6]]> = if want_pose {
+        poses.chunks_mut(CHUNK).collect()
+    } else {
+        (0..nch).map(|_| &mut [][..]).collect()
+    };
+    parts
+        .into_par_iter()
+        .zip(pose_parts)
+        .enumerate()
+        .for_each(|(j, (mut part, pose_out))| {
+            let mut sum = vec![0.0f32; gstride];
+            let base = cuts[j];
+            let end = ((j + 1) * CHUNK).min(nvis);
+            for pos in j * CHUNK..end {
+                let g = splat_grad(inp, &rank_of, pos, &mut sum);
+                if let Some(p) = part.as_mut() {
+                    let i = ids[pos] as usize - base;
+                    p.means[km * i..km * (i + 1)].copy_from_slice(&g.mean);
+                    p.scales[ks * i..ks * (i + 1)].copy_from_slice(&g.log_scale[..ks]);
+                    p.quats[kq * i..kq * (i + 1)].copy_from_slice(&g.quat);
+                    p.opac[i] = g.opacity_logit;
+                    // Feature gradients of the active channels (the rest stay 0).
+                    for (d, &v) in dst.iter().zip(&sum[G_FEAT..]) {
+                        match *d {
+                            Dst::Color(k) => p.colors[3 * i + k] = v,
+                            Dst::Sem(k) => p.sem[c * i + k] = v,
+                            Dst::None => {}
+                        }
+                    }
+                }
+                if want_pose {
+                    pose_out[pos - j * CHUNK] = g.pose;
+                }
+            }
+        });
+    want_pose.then(|| {
+        let mut acc = [0.0f64; 6];
+        for g in &poses {
+            for (a, v) in acc.iter_mut().zip(g) {
+                *a += v;
+            }
+        }
+        acc
+    })
+}
+
+/// Sums splat `pos`'s instance records into `sum` (row-major tile order)
+/// and runs its projection backward.
+#[inline]
+fn splat_grad(inp: &ReduceIn, rank_of: &[u32], pos: usize, sum: &mut [f32]) -> ParamGrad {
+    let bins = inp.bins;
+    let ig = inp.inst_grads;
+    let l = inp.layout;
+    let gstride = sum.len();
+    let nvis = rank_of.len();
+    let rank = rank_of[pos] as usize;
+    let id = inp.ids[pos] as usize;
+    sum.iter_mut().for_each(|v| *v = 0.0);
+    // Instances are scattered over the tiles' buffers: fetch a later
+    // splat's records ahead so the misses overlap.
+    let ahead = rank_of[(pos + forward::PREFETCH_AHEAD).min(nvis - 1)] as usize;
+    for &slot in &bins.splat_slots[bins.splat_offsets[ahead]..bins.splat_offsets[ahead + 1]] {
+        let s = slot as usize * gstride;
+        forward::prefetch(&ig[s..s + gstride]);
+    }
+    for &slot in &bins.splat_slots[bins.splat_offsets[rank]..bins.splat_offsets[rank + 1]] {
+        let r = &ig[slot as usize * gstride..(slot as usize + 1) * gstride];
+        for (s, v) in sum.iter_mut().zip(r) {
+            *s += v;
+        }
+    }
+    let z = project::camera_point(inp.map, id, inp.cam).z;
+    let mut dz = 0.0;
+    for (c, &fi) in inp.feat_idx.iter().enumerate() {
+        if l.depth == Some(fi) {
+            dz += sum[G_FEAT + c];
+        }
+        if l.depth2 == Some(fi) {
+            dz += 2.0 * z * sum[G_FEAT + c];
+        }
+    }
+    let sg = SplatGrad {
+        px: sum[G_PX],
+        py: sum[G_PY],
+        conic: [sum[G_QA], sum[G_QB], sum[G_QC]],
+        opacity: sum[G_O],
+        z: dz,
+    };
+    project::project_backward(inp.map, id, inp.cam, &sg)
+}
