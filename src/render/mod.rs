@@ -251,16 +251,35 @@ pub fn render(
         .with_min_len(1024)
         .map(|i| project::project(map, i, &cam))
         .collect_into_vec(&mut projected);
-    let nvis = projected.iter().filter(|s| s.is_some()).count();
-    let mut ids = Vec::with_capacity(nvis);
-    splats.clear();
-    splats.reserve(nvis);
-    for (i, s) in projected.iter().enumerate() {
-        if let Some(s) = s {
-            ids.push(i as u32);
-            splats.push(*s);
-        }
+    // Compaction in parallel over fixed chunks: count, then each chunk
+    // lists its survivors in its own stretch of `ids` (Gaussian order).
+    const PCHUNK: usize = 8192;
+    let counts: Vec<usize> = projected
+        .par_chunks(PCHUNK)
+        .map(|c| c.iter().filter(|s| s.is_some()).count())
+        .collect();
+    let mut ids = vec![0u32; counts.iter().sum()];
+    let mut parts = Vec::with_capacity(counts.len());
+    let mut rest = &mut ids[..];
+    for &c in &counts {
+        let (a, b) = std::mem::take(&mut rest).split_at_mut(c);
+        parts.push(a);
+        rest = b;
     }
+    parts
+        .into_par_iter()
+        .zip(projected.par_chunks(PCHUNK))
+        .enumerate()
+        .for_each(|(j, (out, ch))| {
+            let kept = ch.iter().enumerate().filter(|(_, s)| s.is_some());
+            for (o, (i, _)) in out.iter_mut().zip(kept) {
+                *o = (j * PCHUNK + i) as u32;
+            }
+        });
+    ids.par_iter()
+        .with_min_len(1024)
+        .map(|&i| projected[i as usize].expect("listed as projected"))
+        .collect_into_vec(&mut splats);
     let t1 = Instant::now();
     let (w, h) = (intr.width, intr.height);
     let bins = bin::bin(&splats, w, h);
