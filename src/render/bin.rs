@@ -74,20 +74,14 @@ pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
         })
         .unzip();
     let n_of = |r: &[u32; 4]| ((r[1] - r[0] + 1) * (r[3] - r[2] + 1)) as usize;
-    let mut splat_offsets = Vec::with_capacity(order.len() + 1);
-    splat_offsets.push(0);
-    let mut acc = 0usize;
-    for r in &rects {
-        acc += n_of(r);
-        splat_offsets.push(acc);
-    }
-    let total = acc;
-    // Per chunk: instances per tile.
-    let counts: Vec<Vec<u32>> = rects
+    // Per chunk: instances per tile, and in total.
+    let (counts, totals): (Vec<Vec<u32>>, Vec<usize>) = rects
         .par_chunks(CHUNK)
         .map(|rs| {
             let mut c = vec![0u32; ntiles];
+            let mut n = 0;
             for r in rs {
+                n += n_of(r);
                 for ty in r[2]..=r[3] {
                     let row = ty as usize * tiles_x;
                     for tx in r[0]..=r[1] {
@@ -95,9 +89,31 @@ pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
                     }
                 }
             }
-            c
+            (c, n)
+        })
+        .unzip();
+    // Instance ranges per rank: a running sum, each chunk from its base.
+    let mut splat_offsets = vec![0usize; rects.len() + 1];
+    let mut base = 0;
+    let bases: Vec<usize> = totals
+        .iter()
+        .map(|&n| {
+            base += n;
+            base - n
         })
         .collect();
+    let total = base;
+    splat_offsets[1..]
+        .par_chunks_mut(CHUNK)
+        .zip(rects.par_chunks(CHUNK))
+        .zip(bases.par_iter())
+        .for_each(|((out, rs), &b)| {
+            let mut acc = b;
+            for (o, r) in out.iter_mut().zip(rs) {
+                acc += n_of(r);
+                *o = acc;
+            }
+        });
     // Tile offsets, and each chunk's first slot in every tile (tile-major,
     // chunks in depth order within a tile).
     let mut tile_offsets = vec![0usize; ntiles + 1];
