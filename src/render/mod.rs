@@ -13,6 +13,7 @@ mod forward;
 mod grad;
 mod pool;
 mod project;
+mod raster;
 mod reduce;
 mod window;
 
@@ -25,9 +26,7 @@ use crate::img::Image;
 use crate::map::{GaussianMap, MapGrads};
 use crate::{Error, Result};
 use bin::Bins;
-use forward::{
-    R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_ROW, R_STRIDE, R_X0, R_X1, R_Y0, R_Y1, TileOut,
-};
+use forward::{R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_ROW, R_STRIDE, R_X0, R_X1, R_Y0, R_Y1};
 use project::{Cam, Splat};
 use rayon::prelude::*;
 use std::time::Instant;
@@ -287,7 +286,8 @@ pub fn render(
     let records = pack(&splats, &bins);
     let feats = pack_features(map, &layout, &ids, &splats, nfp);
     let t2 = Instant::now();
-    let (out, final_t, last, blends) = rasterize(&records, &feats, nfp, &bins, &layout, w, h);
+    let (out, final_t, last, blends) =
+        raster::rasterize(&records, &feats, nfp, &bins, &layout, w, h);
     PROJ_SCRATCH.with(|c| *c.borrow_mut() = projected);
     SPLAT_SCRATCH.with(|c| *c.borrow_mut() = splats);
     let t3 = Instant::now();
@@ -377,159 +377,6 @@ fn pack_features(
             f[nfeat..].fill(0.0);
         });
     feats
-}
-
-/// Tiles per raster task: a run of tiles along one tile row, small enough
-/// that the last task leaves little idle time, large enough that the
-/// per-task row slices stay cheap.
-const TASK_TILES: usize = 8;
-
-/// One raster task: tiles `tx0..tx1` of tile row `ty`, and its own pixel
-/// columns of that row's pixel rows in every plane (so tasks write disjoint
-/// memory and nothing depends on the thread count).
-struct Task<'a> {
-    ty: usize,
-    tx0: usize,
-    tx1: usize,
-    /// `rows[plane * ny + ly]`: plane 0 is the final transmittance, plane
-    /// `1 + i` output channel `i`; `ny` is the tile row's pixel row count.
-    rows: Vec<&'a mut [f32]>,
-    last: Vec<&'a mut [u32]>,
-}
-
-/// Splits every pixel row of `plane` (`w` wide) at the task column cuts and
-/// hands each piece to `put(task index, piece)`.
-fn split_rows<'a, T>(
-    plane: &'a mut [T],
-    w: usize,
-    tasks_x: usize,
-    mut put: impl FnMut(usize, &'a mut [T]),
-) {
-    for (y, row) in plane.chunks_mut(w).enumerate() {
-        let mut rest = row;
-        for k in 0..tasks_x {
-            let n = (TASK_TILES * TILE).min(rest.len());
-            let (a, b) = std::mem::take(&mut rest).split_at_mut(n);
-            put((y / TILE) * tasks_x + k, a);
-            rest = b;
-        }
-    }
-}
-
-/// Composites every tile and writes each finished tile straight into the
-/// requested images, the final transmittance and the last-contributor map
-/// (while its accumulator is still in cache), in parallel over fixed runs
-/// of tiles, one reused tile buffer per worker. Returns the images, final T,
-/// last contributor and the blend count.
-fn rasterize(
-    records: &[f32],
-    feats: &[f32],
-    nfp: usize,
-    bins: &Bins,
-    layout: &Layout,
-    w: usize,
-    h: usize,
-) -> (RenderOutput, Vec<f32>, Vec<u32>, u64) {
-    // Every pixel of these is written by its tile below; the parallel zero
-    // fill only keeps it off one core.
-    let mk = |off: Option<usize>, k: usize| {
-        off.map(|o| {
-            let data = pool::par_zeroed(w * h * k);
-            (
-                o,
-                Image {
-                    width: w,
-                    height: h,
-                    channels: k,
-                    data,
-                },
-            )
-        })
-    };
-    let mut imgs = [
-        mk(layout.color, 3),
-        mk(layout.depth, 1),
-        mk(layout.depth2, 1),
-        mk(layout.silhouette, 1),
-        mk(layout.semantics, layout.num_classes),
-    ];
-    let mut final_t = pool::par_zeroed::<f32>(w * h);
-    let mut last = pool::par_zeroed::<u32>(w * h);
-    let (tiles_x, tiles_y) = (bins.tiles_x, bins.tiles_y);
-    let tasks_x = tiles_x.div_ceil(TASK_TILES);
-    let mut tasks: Vec<Task> = (0..tiles_y * tasks_x)
-        .map(|i| {
-            let tx0 = (i % tasks_x) * TASK_TILES;
-            Task {
-                ty: i / tasks_x,
-                tx0,
-                tx1: (tx0 + TASK_TILES).min(tiles_x),
-                rows: Vec::new(),
-                last: Vec::new(),
-            }
-        })
-        .collect();
-    // Feature channel of each output plane, in `Task::rows` order.
-    let mut chans = Vec::new();
-    split_rows(&mut final_t, w, tasks_x, |k, r| tasks[k].rows.push(r));
-    for (o, img) in imgs.iter_mut().flatten() {
-        for (c, plane) in img.data.chunks_mut(w * h).enumerate() {
-            chans.push(*o + c);
-            split_rows(plane, w, tasks_x, |k, r| tasks[k].rows.push(r));
-        }
-    }
-    split_rows(&mut last, w, tasks_x, |k, r| tasks[k].last.push(r));
-    let blends: u64 = tasks
-        .into_par_iter()
-        .with_max_len(1)
-        .map_init(TileOut::default, |to, mut task| {
-            let oy = task.ty * TILE;
-            let ny = TILE.min(h - oy);
-            let mut blends = 0u64;
-            for tx in task.tx0..task.tx1 {
-                let t = task.ty * tiles_x + tx;
-                let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
-                let ox = tx * TILE;
-                forward::render_tile(
-                    &records[a * R_STRIDE..b * R_STRIDE],
-                    feats,
-                    nfp,
-                    ox,
-                    oy,
-                    w,
-                    h,
-                    to,
-                );
-                blends += to.blends;
-                let lx = (tx - task.tx0) * TILE;
-                let nx = TILE.min(w - ox);
-                for ly in 0..ny {
-                    let src = ly * TILE;
-                    task.rows[ly][lx..lx + nx].copy_from_slice(&to.t[src..src + nx]);
-                    task.last[ly][lx..lx + nx].copy_from_slice(&to.last[src..src + nx]);
-                    // Pixel-major accumulator to planar rows, one channel at
-                    // a time (contiguous stores, loads from the cached tile).
-                    let px = &to.acc[src * nfp..(src + nx) * nfp];
-                    for (i, &ch) in chans.iter().enumerate() {
-                        let dst = &mut task.rows[(i + 1) * ny + ly][lx..lx + nx];
-                        for (v, p) in dst.iter_mut().zip(px.chunks_exact(nfp)) {
-                            *v = p[ch];
-                        }
-                    }
-                }
-            }
-            blends
-        })
-        .sum();
-    let [color, depth, depth2, silhouette, semantics] = imgs.map(|v| v.map(|(_, img)| img));
-    let out = RenderOutput {
-        color,
-        depth,
-        depth2,
-        silhouette,
-        semantics,
-    };
-    (out, final_t, last, blends)
 }
 
 /// Wall-clock seconds of the backward stages (for profiling).

@@ -1,0 +1,253 @@
+//! Forward compositing of every tile, writing each finished tile straight
+//! into the output planes (see [`rasterize`]).
+
+use super::bin::{Bins, TILE};
+use super::forward::{self, R_STRIDE, TileOut};
+use super::{Layout, RenderOutput, pool};
+use crate::img::Image;
+use rayon::prelude::*;
+
+/// Tiles per raster task: a run of tiles along one tile row, small enough
+/// that the last task leaves little idle time, large enough that the
+/// per-task row slices stay cheap.
+const TASK_TILES: usize = 8;
+
+/// One raster task: tiles `tx0..tx1` of tile row `ty`, and its own pixel
+/// columns of that row's pixel rows in every plane (so tasks write disjoint
+/// memory and nothing depends on the thread count).
+struct Task<'a> {
+    ty: usize,
+    tx0: usize,
+    tx1: usize,
+    /// `rows[plane * ny + ly]`: plane 0 is the final transmittance, plane
+    /// `1 + i` output channel `i`; `ny` is the tile row's pixel row count.
+    rows: Vec<&'a mut [f32]>,
+    last: Vec<&'a mut [u32]>,
+}
+
+/// Splits every pixel row of `plane` (`w` wide) at the task column cuts and
+/// hands each piece to `put(task index, piece)`.
+fn split_rows<'a, T>(
+    plane: &'a mut [T],
+    w: usize,
+    tasks_x: usize,
+    mut put: impl FnMut(usize, &'a mut [T]),
+) {
+    for (y, row) in plane.chunks_mut(w).enumerate() {
+        let mut rest = row;
+        for k in 0..tasks_x {
+            let n = (TASK_TILES * TILE).min(rest.len());
+            let (a, b) = std::mem::take(&mut rest).split_at_mut(n);
+            put((y / TILE) * tasks_x + k, a);
+            rest = b;
+        }
+    }
+}
+
+/// Composites every tile and writes each finished tile straight into the
+/// requested images, the final transmittance and the last-contributor map
+/// (while its accumulator is still in cache), in parallel over fixed runs
+/// of tiles, one reused tile buffer per worker. Returns the images, final T,
+/// last contributor and the blend count.
+pub(crate) fn rasterize(
+    records: &[f32],
+    feats: &[f32],
+    nfp: usize,
+    bins: &Bins,
+    layout: &Layout,
+    w: usize,
+    h: usize,
+) -> (RenderOutput, Vec<f32>, Vec<u32>, u64) {
+    // Every pixel of these is written by its tile below; the parallel zero
+    // fill only keeps it off one core.
+    let mk = |off: Option<usize>, k: usize| {
+        off.map(|o| {
+            let data = pool::par_zeroed(w * h * k);
+            (
+                o,
+                Image {
+                    width: w,
+                    height: h,
+                    channels: k,
+                    data,
+                },
+            )
+        })
+    };
+    let mut imgs = [
+        mk(layout.color, 3),
+        mk(layout.depth, 1),
+        mk(layout.depth2, 1),
+        mk(layout.silhouette, 1),
+        mk(layout.semantics, layout.num_classes),
+    ];
+    let mut final_t = pool::par_zeroed::<f32>(w * h);
+    let mut last = pool::par_zeroed::<u32>(w * h);
+    let (tiles_x, tiles_y) = (bins.tiles_x, bins.tiles_y);
+    let tasks_x = tiles_x.div_ceil(TASK_TILES);
+    let mut tasks: Vec<Task> = (0..tiles_y * tasks_x)
+        .map(|i| {
+            let tx0 = (i % tasks_x) * TASK_TILES;
+            Task {
+                ty: i / tasks_x,
+                tx0,
+                tx1: (tx0 + TASK_TILES).min(tiles_x),
+                rows: Vec::new(),
+                last: Vec::new(),
+            }
+        })
+        .collect();
+    // Feature channel of each output plane, in `Task::rows` order.
+    let mut chans = Vec::new();
+    split_rows(&mut final_t, w, tasks_x, |k, r| tasks[k].rows.push(r));
+    for (o, img) in imgs.iter_mut().flatten() {
+        for (c, plane) in img.data.chunks_mut(w * h).enumerate() {
+            chans.push(*o + c);
+            split_rows(plane, w, tasks_x, |k, r| tasks[k].rows.push(r));
+        }
+    }
+    split_rows(&mut last, w, tasks_x, |k, r| tasks[k].last.push(r));
+    let blends: u64 = tasks
+        .into_par_iter()
+        .with_max_len(1)
+        .map_init(TileOut::default, |to, mut task| {
+            let oy = task.ty * TILE;
+            let ny = TILE.min(h - oy);
+            let mut blends = 0u64;
+            for tx in task.tx0..task.tx1 {
+                let t = task.ty * tiles_x + tx;
+                let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
+                let ox = tx * TILE;
+                forward::render_tile(
+                    &records[a * R_STRIDE..b * R_STRIDE],
+                    feats,
+                    nfp,
+                    ox,
+                    oy,
+                    w,
+                    h,
+                    to,
+                );
+                blends += to.blends;
+                let lx = (tx - task.tx0) * TILE;
+                let nx = TILE.min(w - ox);
+                for ly in 0..ny {
+                    let src = ly * TILE;
+                    task.rows[ly][lx..lx + nx].copy_from_slice(&to.t[src..src + nx]);
+                    task.last[ly][lx..lx + nx].copy_from_slice(&to.last[src..src + nx]);
+                    // Pixel-major accumulator to planar rows, one channel at
+                    // a time (contiguous stores, loads from the cached tile).
+                    let px = &to.acc[src * nfp..(src + nx) * nfp];
+                    for (i, &ch) in chans.iter().enumerate() {
+                        let dst = &mut task.rows[(i + 1) * ny + ly][lx..lx + nx];
+                        for (v, p) in dst.iter_mut().zip(px.chunks_exact(nfp)) {
+                            *v = p[ch];
+                        }
+                    }
+                }
+            }
+            blends
+        })
+        .sum();
+    let [color, depth, depth2, silhouette, semantics] = imgs.map(|v| v.map(|(_, img)| img));
+    let out = RenderOutput {
+        color,
+        depth,
+        depth2,
+        silhouette,
+        semantics,
+    };
+    (out, final_t, last, blends)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::{GaussianMap, ScaleKind};
+    use crate::render::{RenderRequest, render};
+    use crate::{Intrinsics, Pose};
+
+    /// The banded writer gives the same bits as compositing each tile on its
+    /// own and copying it out pixel by pixel, for partial tiles, several
+    /// tasks per tile row and one or two threads.
+    #[test]
+    fn banded_write_matches_per_tile_reference() {
+        let (w, h) = (150usize, 37usize);
+        let k = Intrinsics::new(90.0, 90.0, 74.5, 18.0, w, h).unwrap();
+        let mut m = GaussianMap::new(ScaleKind::Isotropic, 3);
+        let mut state = 7u64;
+        let mut rnd = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for _ in 0..400 {
+            let z = 1.0 + 2.0 * rnd();
+            let (x, y) = ((rnd() - 0.5) * 1.8 * z, (rnd() - 0.5) * 0.5 * z);
+            let sem = [rnd(), -rnd(), 2.0 * rnd()];
+            let col = [rnd(), rnd(), rnd()];
+            m.push(
+                [x, y, z],
+                &[-3.5 + rnd()],
+                [1.0, 0.0, 0.0, 0.0],
+                2.0 * rnd(),
+                col,
+                &sem,
+                0,
+            )
+            .unwrap();
+        }
+        let run = |n: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap();
+            pool.install(|| render(&m, &k, &Pose::IDENTITY, &RenderRequest::ALL).unwrap())
+        };
+        let (out, saved) = run(2);
+        let (out1, saved1) = run(1);
+        let bins = &saved.bins;
+        assert!(bins.tiles_x > TASK_TILES && h % TILE != 0);
+        let l = &saved.layout;
+        let imgs = [
+            (l.color, &out.color, &out1.color),
+            (l.depth, &out.depth, &out1.depth),
+            (l.depth2, &out.depth2, &out1.depth2),
+            (l.silhouette, &out.silhouette, &out1.silhouette),
+            (l.semantics, &out.semantics, &out1.semantics),
+        ];
+        let mut blends = 0;
+        let mut to = TileOut::default();
+        for t in 0..bins.tiles_x * bins.tiles_y {
+            let (ox, oy) = ((t % bins.tiles_x) * TILE, (t / bins.tiles_x) * TILE);
+            let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
+            let recs = &saved.records[a * R_STRIDE..b * R_STRIDE];
+            forward::render_tile(recs, &saved.feats, saved.nfp, ox, oy, w, h, &mut to);
+            blends += to.blends;
+            for p in 0..TILE * TILE {
+                let (x, y) = (ox + p % TILE, oy + p / TILE);
+                if x >= w || y >= h {
+                    continue;
+                }
+                let q = y * w + x;
+                assert_eq!(saved.final_t[q].to_bits(), to.t[p].to_bits());
+                assert_eq!(saved.last[q], to.last[p]);
+                for (off, img, img1) in imgs {
+                    let (Some(o), Some(img), Some(img1)) = (off, img, img1) else {
+                        panic!("every image was requested");
+                    };
+                    for c in 0..img.channels {
+                        let v = to.acc[p * saved.nfp + o + c].to_bits();
+                        assert_eq!(img.get(c, x, y).to_bits(), v, "tile {t} pixel {p}");
+                        assert_eq!(img1.get(c, x, y).to_bits(), v);
+                    }
+                }
+            }
+        }
+        assert_eq!(saved.blends, blends);
+        assert_eq!(saved1.blends, blends);
+        assert!(blends > 1000);
+        assert_eq!(saved.last, saved1.last);
+    }
+}
