@@ -13,6 +13,8 @@ mod forward;
 mod grad;
 mod pool;
 mod project;
+mod raster;
+mod reduce;
 mod simd;
 mod window;
 
@@ -25,9 +27,7 @@ use crate::img::Image;
 use crate::map::{GaussianMap, MapGrads};
 use crate::{Error, Result};
 use bin::Bins;
-use forward::{
-    R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_ROW, R_STRIDE, R_X0, R_X1, R_Y0, R_Y1, TileOut,
-};
+use forward::{R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_ROW, R_STRIDE, R_X0, R_X1, R_Y0, R_Y1};
 use project::{Cam, Splat};
 use rayon::prelude::*;
 use std::time::Instant;
@@ -251,16 +251,35 @@ pub fn render(
         .with_min_len(1024)
         .map(|i| project::project(map, i, &cam))
         .collect_into_vec(&mut projected);
-    let nvis = projected.iter().filter(|s| s.is_some()).count();
-    let mut ids = Vec::with_capacity(nvis);
-    splats.clear();
-    splats.reserve(nvis);
-    for (i, s) in projected.iter().enumerate() {
-        if let Some(s) = s {
-            ids.push(i as u32);
-            splats.push(*s);
-        }
+    // Compaction in parallel over fixed chunks: count, then each chunk
+    // lists its survivors in its own stretch of `ids` (Gaussian order).
+    const PCHUNK: usize = 8192;
+    let counts: Vec<usize> = projected
+        .par_chunks(PCHUNK)
+        .map(|c| c.iter().filter(|s| s.is_some()).count())
+        .collect();
+    let mut ids = vec![0u32; counts.iter().sum()];
+    let mut parts = Vec::with_capacity(counts.len());
+    let mut rest = &mut ids[..];
+    for &c in &counts {
+        let (a, b) = std::mem::take(&mut rest).split_at_mut(c);
+        parts.push(a);
+        rest = b;
     }
+    parts
+        .into_par_iter()
+        .zip(projected.par_chunks(PCHUNK))
+        .enumerate()
+        .for_each(|(j, (out, ch))| {
+            let kept = ch.iter().enumerate().filter(|(_, s)| s.is_some());
+            for (o, (i, _)) in out.iter_mut().zip(kept) {
+                *o = (j * PCHUNK + i) as u32;
+            }
+        });
+    ids.par_iter()
+        .with_min_len(1024)
+        .map(|&i| projected[i as usize].expect("listed as projected"))
+        .collect_into_vec(&mut splats);
     let t1 = Instant::now();
     let (w, h) = (intr.width, intr.height);
     let bins = bin::bin(&splats, w, h);
@@ -268,40 +287,8 @@ pub fn render(
     let records = pack(&splats, &bins);
     let feats = pack_features(map, &layout, &ids, &splats, nfp);
     let t2 = Instant::now();
-    let ntiles = bins.tiles_x * bins.tiles_y;
-    let outs: Vec<TileOut> = (0..ntiles)
-        .into_par_iter()
-        .map(|t| {
-            let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
-            let mut out = TileOut::default();
-            forward::render_tile(
-                &records[a * R_STRIDE..b * R_STRIDE],
-                &feats,
-                nfp,
-                (t % bins.tiles_x) * TILE,
-                (t / bins.tiles_x) * TILE,
-                w,
-                h,
-                &mut out,
-            );
-            out
-        })
-        .collect();
-    let mut final_t = vec![1.0f32; w * h];
-    let mut last = vec![0u32; w * h];
-    let mut blends = 0u64;
-    for (t, o) in outs.iter().enumerate() {
-        let (ox, oy) = ((t % bins.tiles_x) * TILE, (t / bins.tiles_x) * TILE);
-        blends += o.blends;
-        let nx = TILE.min(w - ox);
-        for ly in 0..TILE.min(h - oy) {
-            let dst = (oy + ly) * w + ox;
-            let src = ly * TILE;
-            final_t[dst..dst + nx].copy_from_slice(&o.t[src..src + nx]);
-            last[dst..dst + nx].copy_from_slice(&o.last[src..src + nx]);
-        }
-    }
-    let out = write_outputs(&outs, &bins, &layout, nfp, w, h);
+    let (out, final_t, last, blends) =
+        raster::rasterize(&records, &feats, nfp, &bins, &layout, w, h);
     PROJ_SCRATCH.with(|c| *c.borrow_mut() = projected);
     SPLAT_SCRATCH.with(|c| *c.borrow_mut() = splats);
     let t3 = Instant::now();
@@ -362,8 +349,10 @@ fn pack_features(
     splats: &[Splat],
     nfp: usize,
 ) -> Vec<f32> {
-    let mut feats = pool::take_zeroed(splats.len() * nfp);
+    // Every row is fully written below (features, then zero padding).
+    let mut feats = pool::take_for_overwrite(splats.len() * nfp);
     let c = map.num_classes;
+    let nfeat = layout.nfeat;
     feats
         .par_chunks_mut(nfp)
         .with_min_len(1024)
@@ -385,65 +374,10 @@ fn pack_features(
             if let Some(o) = layout.semantics {
                 f[o..o + c].copy_from_slice(&map.semantics[c * id..c * (id + 1)]);
             }
+            // The layout's features are exactly 0..nfeat.
+            f[nfeat..].fill(0.0);
         });
     feats
-}
-
-/// Writes the requested output images straight from the tiles' pixel-major
-/// accumulators, in parallel over bands of one tile row (each band owns its
-/// rows of every plane, so nothing depends on the thread count).
-fn write_outputs(
-    outs: &[TileOut],
-    bins: &Bins,
-    layout: &Layout,
-    nfp: usize,
-    w: usize,
-    h: usize,
-) -> RenderOutput {
-    let mk = |off: Option<usize>, k: usize| off.map(|o| (o, Image::zeros(w, h, k)));
-    let mut imgs = [
-        mk(layout.color, 3),
-        mk(layout.depth, 1),
-        mk(layout.depth2, 1),
-        mk(layout.silhouette, 1),
-        mk(layout.semantics, layout.num_classes),
-    ];
-    // bands[ty] = (feature channel, that band's rows of its plane).
-    let mut bands: Vec<Vec<(usize, &mut [f32])>> = (0..bins.tiles_y).map(|_| Vec::new()).collect();
-    for (o, img) in imgs.iter_mut().flatten() {
-        for (c, plane) in img.data.chunks_mut(w * h).enumerate() {
-            for (ty, band) in plane.chunks_mut(TILE * w).enumerate() {
-                bands[ty].push((*o + c, band));
-            }
-        }
-    }
-    bands
-        .into_par_iter()
-        .enumerate()
-        .for_each(|(ty, mut planes)| {
-            for tx in 0..bins.tiles_x {
-                let to = &outs[ty * bins.tiles_x + tx];
-                let ox = tx * TILE;
-                let nx = TILE.min(w - ox);
-                for ly in 0..TILE.min(h - ty * TILE) {
-                    let src = ly * TILE;
-                    for (ch, band) in planes.iter_mut() {
-                        let dst = ly * w + ox;
-                        for (x, v) in band[dst..dst + nx].iter_mut().enumerate() {
-                            *v = to.acc[(src + x) * nfp + *ch];
-                        }
-                    }
-                }
-            }
-        });
-    let [color, depth, depth2, silhouette, semantics] = imgs.map(|v| v.map(|(_, img)| img));
-    RenderOutput {
-        color,
-        depth,
-        depth2,
-        silhouette,
-        semantics,
-    }
 }
 
 /// Wall-clock seconds of the backward stages (for profiling).
