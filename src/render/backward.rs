@@ -8,11 +8,11 @@
 //! in a fixed order, so nothing depends on thread scheduling.
 
 use super::bin::{TILE, TILE_PIXELS};
-use super::forward::{FEAT_BLOCK, PREFETCH_AHEAD, R_STRIDE, R_Y0, R_Y1, prefetch, rec_row};
+use super::forward::{FEAT_BLOCK, PREFETCH_AHEAD, R_STRIDE, TileWins, prefetch, rec_row};
 use super::simd::{self, Simd};
 use super::window::{
-    ALPHA_MAX, HALF, LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, Win, alpha_win, load_win,
-    store_win, win_xy, windows,
+    ALPHA_MAX, HALF, LANES, PADDED_PIXELS, ROW, SplatRec, Win, alpha_win, load_win, store_win,
+    win_xy,
 };
 
 /// Gradient record of one splat instance: ∂L/∂(px, py, Qa, Qb, Qc, o), then
@@ -39,6 +39,8 @@ pub(crate) struct TileIn<'a> {
     pub g: &'a [f32],
     pub t_final: &'a [f32],
     pub last: &'a [u32],
+    /// The windows the forward evaluated per splat of this tile.
+    pub wins: &'a TileWins,
     pub ox: usize,
     pub oy: usize,
 }
@@ -127,14 +129,17 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
     let mut wrow = [0.0f32; LANES];
     let mut alpha = [0.0f32; LANES];
     let mut e = [0.0f32; LANES];
-    let mut wins = [Win::row(0, 0); MAX_WINS];
     for k in (0..kmax).rev() {
+        let o_rec = &mut out[k * gstride..(k + 1) * gstride];
+        // The forward's windows of this splat (none: nothing to do).
+        let wins = inp.wins.of(k);
+        if wins.is_empty() {
+            o_rec.iter_mut().for_each(|v| *v = 0.0);
+            continue;
+        }
         let rec = &records[k * R_STRIDE..(k + 1) * R_STRIDE];
         let sp = SplatRec::read(rec);
         let (qa, qb, qc, o) = (sp.qa, sp.qb, sp.qc, sp.o);
-        let y0 = (rec[R_Y0] as usize).max(oy);
-        let y1 = (rec[R_Y1] as usize).min(oy + TILE - 1);
-        let span = Span::new(&sp, ox);
         let row = rec_row(rec);
         let feat = &feats[row * nfp..(row + 1) * nfp];
         // Back to front: fetch the feature row of an earlier splat ahead.
@@ -155,8 +160,8 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
         let mut d = [[0.0f32; LANES]; 6];
         dfeat.as_mut().iter_mut().for_each(|v| *v = S::zero());
         let mut touched = false;
-        let nw = windows(&span, &sp, ox, oy, y0, y1, &mut wins);
-        for win in &wins[..nw] {
+        for &packed in wins {
+            let win = Win::unpack(packed, oy);
             let qw = win.q(oy);
             let lr = load_win(&lastf, qw);
             // No pixel of the window blended this splat or a later one:
@@ -164,7 +169,7 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
             if !lr.iter().any(|&v| kk <= v) {
                 continue;
             }
-            let (u, dx, dy) = win_xy(&sp, ox, win);
+            let (u, dx, dy) = win_xy(&sp, ox, &win);
             alpha_win(&sp, &u, &dx, &dy, &mut alpha, &mut e);
             // Active: blended in the forward (valid and not after the last).
             let mut on_m = [0u32; LANES];
@@ -236,7 +241,6 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
             store_win(&mut t, qw, &tr);
             store_win(&mut gs, qw, &gsr);
         }
-        let o_rec = &mut out[k * gstride..(k + 1) * gstride];
         if !touched {
             o_rec.iter_mut().for_each(|v| *v = 0.0);
             continue;
@@ -292,6 +296,7 @@ mod tests {
                 g: &g,
                 t_final: &fwd.t,
                 last: &fwd.last,
+                wins: &fwd.wins,
                 ox: 0,
                 oy: 0,
             };

@@ -91,6 +91,28 @@ pub(crate) struct TileOut {
     pub t: Vec<f32>,
     pub last: Vec<u32>,
     pub blends: u64,
+    /// The windows of every splat the tile visited, for the backward.
+    pub wins: TileWins,
+}
+
+/// The pixel windows ([`Win::pack`]ed) the forward evaluated for each splat
+/// of one tile, in tile-list order: splat `k`'s are
+/// `wins[end[k − 1]..end[k]]` (`end[−1]` = 0). Splats after an early stop
+/// have no entry. The backward replays them instead of planning again
+/// (same windows by construction, so the same bits).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct TileWins {
+    pub wins: Vec<u32>,
+    pub end: Vec<u32>,
+}
+
+impl TileWins {
+    /// Windows of splat `k` (which the forward must have visited).
+    #[inline(always)]
+    pub fn of(&self, k: usize) -> &[u32] {
+        let a = if k == 0 { 0 } else { self.end[k - 1] as usize };
+        &self.wins[a..self.end[k] as usize]
+    }
 }
 
 /// Composites one tile. `records` are the tile's packed instances in depth
@@ -175,6 +197,8 @@ type KernelArgs<'a> = (
 
 #[inline(always)]
 fn tile_kernel<const NB: usize>((records, feats, nfp, ox, oy, width, height, out): KernelArgs) {
+    out.wins.wins.clear();
+    out.wins.end.clear();
     let acc = &mut out.acc;
     acc.clear();
     acc.resize(nfp * TILE_PIXELS, 0.0);
@@ -223,6 +247,8 @@ fn tile_kernel<const NB: usize>((records, feats, nfp, ox, oy, width, height, out
         }
         let kk = (k + 1) as f32;
         let nw = windows(&span, &sp, ox, oy, y0, y1, &mut wins);
+        out.wins.wins.extend(wins[..nw].iter().map(|w| w.pack(oy)));
+        out.wins.end.push(out.wins.wins.len() as u32);
         for win in &wins[..nw] {
             let (u, dx, dy) = win_xy(&sp, ox, win);
             alpha_win(&sp, &u, &dx, &dy, &mut alpha, &mut e);

@@ -197,6 +197,7 @@ pub(crate) fn backward(
                     g: &sc.g,
                     t_final: &sc.t_final,
                     last: &sc.last,
+                    wins: &saved.wins[t],
                     ox,
                     oy,
                 },

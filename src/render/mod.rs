@@ -179,6 +179,8 @@ pub struct Saved {
     pub(crate) final_t: Vec<f32>,
     pub(crate) last: Vec<u32>,
     pub(crate) blends: u64,
+    /// Per tile, the pixel windows the forward evaluated per splat.
+    pub(crate) wins: Vec<forward::TileWins>,
     pub(crate) timings: ForwardTimings,
 }
 
@@ -287,7 +289,7 @@ pub fn render(
     let records = pack(&splats, &bins);
     let feats = pack_features(map, &layout, &ids, &splats, nfp);
     let t2 = Instant::now();
-    let (out, final_t, last, blends) =
+    let (out, final_t, last, blends, wins) =
         raster::rasterize(&records, &feats, nfp, &bins, &layout, w, h);
     PROJ_SCRATCH.with(|c| *c.borrow_mut() = projected);
     SPLAT_SCRATCH.with(|c| *c.borrow_mut() = splats);
@@ -305,6 +307,7 @@ pub fn render(
         final_t,
         last,
         blends,
+        wins,
         timings: ForwardTimings {
             project: (t1 - t0).as_secs_f64(),
             bin: (t2 - t1).as_secs_f64(),

@@ -2,7 +2,7 @@
 //! into the output planes (see [`rasterize`]).
 
 use super::bin::{Bins, TILE};
-use super::forward::{self, R_STRIDE, TileOut};
+use super::forward::{self, R_STRIDE, TileOut, TileWins};
 use super::{Layout, RenderOutput, pool};
 use crate::img::Image;
 use rayon::prelude::*;
@@ -57,7 +57,7 @@ pub(crate) fn rasterize(
     layout: &Layout,
     w: usize,
     h: usize,
-) -> (RenderOutput, Vec<f32>, Vec<u32>, u64) {
+) -> (RenderOutput, Vec<f32>, Vec<u32>, u64, Vec<TileWins>) {
     // Every pixel of these is written by its tile below; the parallel zero
     // fill only keeps it off one core.
     let mk = |off: Option<usize>, k: usize| {
@@ -107,13 +107,15 @@ pub(crate) fn rasterize(
         }
     }
     split_rows(&mut last, w, tasks_x, |k, r| tasks[k].last.push(r));
-    let blends: u64 = tasks
+    // Per task (tasks are in tile order): blends and each tile's windows.
+    let per_task: Vec<(u64, Vec<TileWins>)> = tasks
         .into_par_iter()
         .with_max_len(1)
         .map_init(TileOut::default, |to, mut task| {
             let oy = task.ty * TILE;
             let ny = TILE.min(h - oy);
             let mut blends = 0u64;
+            let mut wins = Vec::with_capacity(task.tx1 - task.tx0);
             for tx in task.tx0..task.tx1 {
                 let t = task.ty * tiles_x + tx;
                 let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
@@ -129,6 +131,7 @@ pub(crate) fn rasterize(
                     to,
                 );
                 blends += to.blends;
+                wins.push(to.wins.clone());
                 let lx = (tx - task.tx0) * TILE;
                 let nx = TILE.min(w - ox);
                 for ly in 0..ny {
@@ -146,9 +149,11 @@ pub(crate) fn rasterize(
                     }
                 }
             }
-            blends
+            (blends, wins)
         })
-        .sum();
+        .collect();
+    let blends = per_task.iter().map(|p| p.0).sum();
+    let wins = per_task.into_iter().flat_map(|p| p.1).collect();
     let [color, depth, depth2, silhouette, semantics] = imgs.map(|v| v.map(|(_, img)| img));
     let out = RenderOutput {
         color,
@@ -157,7 +162,7 @@ pub(crate) fn rasterize(
         silhouette,
         semantics,
     };
-    (out, final_t, last, blends)
+    (out, final_t, last, blends, wins)
 }
 
 #[cfg(test)]

@@ -181,6 +181,27 @@ impl Win {
         }
     }
 
+    /// The window as one `u32` (tile-local columns and rows are below 256),
+    /// for the tile origin row `oy`; [`Win::unpack`] inverts it.
+    #[inline(always)]
+    pub fn pack(&self, oy: usize) -> u32 {
+        (self.ca as u32)
+            | (((self.ya - oy) as u32) << 8)
+            | ((self.cb as u32) << 16)
+            | (((self.yb - oy) as u32) << 24)
+    }
+
+    /// The window [`Win::pack`] stored, for the tile origin row `oy`.
+    #[inline(always)]
+    pub fn unpack(v: u32, oy: usize) -> Self {
+        Self {
+            ca: (v & 0xff) as usize,
+            ya: oy + ((v >> 8) & 0xff) as usize,
+            cb: ((v >> 16) & 0xff) as usize,
+            yb: oy + (v >> 24) as usize,
+        }
+    }
+
     /// Offsets of the two halves in the padded tile state (see [`ROW`]).
     #[inline(always)]
     pub fn q(&self, oy: usize) -> (usize, usize) {
@@ -375,6 +396,11 @@ mod tests {
             let mut cover = [0u32; TILE_PIXELS];
             let mut lane_alpha = [0.0f32; TILE_PIXELS];
             for w in &wins[..nw] {
+                let back = Win::unpack(w.pack(oy), oy);
+                assert_eq!(
+                    (back.ca, back.ya, back.cb, back.yb),
+                    (w.ca, w.ya, w.cb, w.yb)
+                );
                 let (u, dx, dy) = win_xy(&sp, ox, w);
                 let (mut a, mut e) = ([0.0; LANES], [0.0; LANES]);
                 alpha_win(&sp, &u, &dx, &dy, &mut a, &mut e);
