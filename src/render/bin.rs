@@ -252,6 +252,7 @@ mod tests {
             conic: [1.0, 0.0, 1.0],
             opacity: 0.5,
             bbox,
+            span: [0.0; 3],
         }
     }
 

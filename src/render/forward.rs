@@ -28,8 +28,12 @@ pub(crate) const R_Y1: usize = 9;
 /// Row of the splat in the per-splat feature array (`u32` bits), so records
 /// stay small whatever the channel count.
 pub(crate) const R_ROW: usize = 10;
+/// The splat's [`super::window::span_consts`].
+pub(crate) const R_TAU: usize = 11;
+pub(crate) const R_SCHUR: usize = 12;
+pub(crate) const R_IQA: usize = 13;
 /// Floats per record.
-pub(crate) const R_STRIDE: usize = 11;
+pub(crate) const R_STRIDE: usize = 14;
 /// Feature rows are padded to a multiple of this many channels (zeros), so
 /// per-pixel channel loops run on whole 8-wide vectors.
 pub(crate) const FEAT_BLOCK: usize = 8;
@@ -346,6 +350,8 @@ pub(crate) fn test_tile(nfeat: usize) -> (Vec<f32>, Vec<f32>, usize) {
         r[R_X1] = (r[R_PX] + 6.0).floor().min(15.0);
         r[R_Y0] = (r[R_PY] - 6.0).ceil().max(0.0);
         r[R_Y1] = (r[R_PY] + 6.0).floor().min(15.0);
+        let sc = super::window::span_consts(r[R_QA], r[R_QB], r[R_QC], r[R_O]);
+        r[R_TAU..R_IQA + 1].copy_from_slice(&sc);
         // Ranks in reverse so the feature lookup is exercised.
         let rank = 39 - k;
         r[R_ROW] = f32::from_bits(rank as u32);

@@ -27,7 +27,9 @@ use crate::img::Image;
 use crate::map::{GaussianMap, MapGrads};
 use crate::{Error, Result};
 use bin::Bins;
-use forward::{R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_ROW, R_STRIDE, R_X0, R_X1, R_Y0, R_Y1};
+use forward::{
+    R_IQA, R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_ROW, R_STRIDE, R_TAU, R_X0, R_X1, R_Y0, R_Y1,
+};
 use project::{Cam, Splat};
 use rayon::prelude::*;
 use std::time::Instant;
@@ -339,6 +341,7 @@ fn pack(splats: &[Splat], bins: &Bins) -> Vec<f32> {
             rec[R_Y0] = s.bbox[2] as f32;
             rec[R_Y1] = s.bbox[3] as f32;
             rec[R_ROW] = f32::from_bits(pos);
+            rec[R_TAU..R_IQA + 1].copy_from_slice(&s.span);
         });
     records
 }

@@ -179,6 +179,8 @@ pub(crate) struct Splat {
     /// Inclusive pixel box `[x0, x1] × [y0, y1]` inside the image: the pixels
     /// whose centres lie within `radius` of the projected centre.
     pub bbox: [u32; 4],
+    /// [`super::window::span_consts`] of the conic and opacity.
+    pub span: [f32; 3],
 }
 
 /// Projects Gaussian `i`; `None` when culled or entirely off-screen.
@@ -201,13 +203,16 @@ pub(crate) fn project(map: &GaussianMap, i: usize, cam: &Cam) -> Option<Splat> {
     if x0 > x1 || y0 > y1 {
         return None;
     }
+    let conic = [c / g.det, -b / g.det, a / g.det];
+    let opacity = map.opacity(i);
     Some(Splat {
         z: g.xc.z,
         px,
         py,
-        conic: [c / g.det, -b / g.det, a / g.det],
-        opacity: map.opacity(i),
+        conic,
+        opacity,
         bbox: [x0 as u32, x1 as u32, y0 as u32, y1 as u32],
+        span: super::window::span_consts(conic[0], conic[1], conic[2], opacity),
     })
 }
 

@@ -4,7 +4,7 @@
 //! that cover them.
 
 use super::bin::TILE;
-use super::forward::{R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_X0, R_X1};
+use super::forward::{R_IQA, R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_SCHUR, R_TAU, R_X0, R_X1};
 
 pub(crate) const ALPHA_MAX: f32 = 0.99;
 pub(crate) const ALPHA_MIN: f32 = 1.0 / 255.0;
@@ -54,6 +54,19 @@ pub(crate) struct SplatRec {
     pub o: f32,
     pub bx0: f32,
     pub bx1: f32,
+    /// [`span_consts`] of the splat.
+    pub tau: f32,
+    pub schur: f32,
+    pub inv_qa: f32,
+}
+
+/// Per-splat constants of [`Span`]: the σ threshold ln(255·o) (with slack
+/// far above f32 rounding), the Schur complement det(Q)/Qa (σ_min(dy) =
+/// ½ dy² · schur) and 1/Qa. Computed once per splat in the projection, not
+/// per tile instance (a logarithm and two divisions).
+#[inline]
+pub(crate) fn span_consts(qa: f32, qb: f32, qc: f32, o: f32) -> [f32; 3] {
+    [(255.0 * o).ln() + 0.05, (qa * qc - qb * qb) / qa, 1.0 / qa]
 }
 
 impl SplatRec {
@@ -68,6 +81,9 @@ impl SplatRec {
             o: rec[R_O],
             bx0: rec[R_X0],
             bx1: rec[R_X1],
+            tau: rec[R_TAU],
+            schur: rec[R_SCHUR],
+            inv_qa: rec[R_IQA],
         }
     }
 }
@@ -99,9 +115,9 @@ impl Span {
     #[inline(always)]
     pub fn new(s: &SplatRec, ox: usize) -> Self {
         Self {
-            tau: (255.0 * s.o).ln() + 0.05,
-            schur: (s.qa * s.qc - s.qb * s.qb) / s.qa,
-            inv_qa: 1.0 / s.qa,
+            tau: s.tau,
+            schur: s.schur,
+            inv_qa: s.inv_qa,
             x0: (s.bx0 as usize).max(ox),
             x1: (s.bx1 as usize).min(ox + TILE - 1),
         }
@@ -380,15 +396,25 @@ mod tests {
             let th = std::f32::consts::TAU * rnd();
             let (c, s) = (th.cos(), th.sin());
             let (ia, ib) = (1.0 / (sa * sa), 1.0 / (sb * sb));
+            let (qa, qb, qc) = (
+                c * c * ia + s * s * ib,
+                c * s * (ia - ib),
+                s * s * ia + c * c * ib,
+            );
+            let o = 0.01 + 0.99 * rnd();
+            let [tau, schur, inv_qa] = span_consts(qa, qb, qc, o);
             let sp = SplatRec {
                 px,
                 py,
-                qa: c * c * ia + s * s * ib,
-                qb: c * s * (ia - ib),
-                qc: s * s * ia + c * c * ib,
-                o: 0.01 + 0.99 * rnd(),
+                qa,
+                qb,
+                qc,
+                o,
                 bx0: (px - 30.0).ceil().max(0.0),
                 bx1: (px + 30.0).floor().min(200.0),
+                tau,
+                schur,
+                inv_qa,
             };
             let span = Span::new(&sp, ox);
             let mut wins = [Win::row(0, 0); MAX_WINS];
