@@ -34,6 +34,16 @@ impl ScaleKind {
     }
 }
 
+/// Names of the parameter groups, in storage order (used in error messages).
+pub const GROUP_NAMES: [&str; 6] = [
+    "means",
+    "log_scales",
+    "quats",
+    "opacity_logits",
+    "colors",
+    "semantics",
+];
+
 /// The Gaussian map. See the module docs for the layout of each group.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GaussianMap {
@@ -194,15 +204,15 @@ impl GaussianMap {
     /// Checks group lengths and that every value is finite.
     pub fn validate(&self) -> Result<()> {
         let n = self.len();
-        let groups: [(&str, &Vec<f32>, usize); 6] = [
-            ("means", &self.means, 3),
-            ("log_scales", &self.log_scales, self.scale_kind.dim()),
-            ("quats", &self.quats, 4),
-            ("opacity_logits", &self.opacity_logits, 1),
-            ("colors", &self.colors, 3),
-            ("semantics", &self.semantics, self.num_classes),
+        let groups: [(&Vec<f32>, usize); 6] = [
+            (&self.means, 3),
+            (&self.log_scales, self.scale_kind.dim()),
+            (&self.quats, 4),
+            (&self.opacity_logits, 1),
+            (&self.colors, 3),
+            (&self.semantics, self.num_classes),
         ];
-        for (name, v, per) in groups {
+        for (name, (v, per)) in GROUP_NAMES.into_iter().zip(groups) {
             if v.len() != n * per {
                 return Err(Error::invalid(
                     "gaussian map",
@@ -439,15 +449,7 @@ mod tests {
             .unwrap();
         }
         m.validate().unwrap();
-        let groups = [
-            "means",
-            "log_scales",
-            "quats",
-            "opacity_logits",
-            "colors",
-            "semantics",
-        ];
-        for (gi, name) in groups.iter().enumerate() {
+        for (gi, name) in GROUP_NAMES.iter().enumerate() {
             for g in [0usize, 15, 16, 35, n - 1] {
                 for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
                     let mut b = m.clone();

@@ -44,6 +44,20 @@ fn tile_rect(s: &Splat) -> [usize; 4] {
 /// the thread count (the result does not depend on it either way).
 const CHUNK: usize = 8192;
 
+/// The total depth order as sorted keys `(bits of z) << 32 | position`:
+/// z ≥ NEAR > 0, so the IEEE bit pattern orders like the value, and
+/// `splats` is in Gaussian-index order, so its position breaks ties by index.
+fn depth_keys(splats: &[Splat]) -> Vec<u64> {
+    let mut keys: Vec<u64> = splats
+        .par_iter()
+        .enumerate()
+        .map(|(k, s)| ((s.z.to_bits() as u64) << 32) | k as u64)
+        .collect();
+    // Keys are unique, so an unstable sort is deterministic.
+    keys.par_sort_unstable();
+    keys
+}
+
 /// Bins `splats` (already culled) for a `width × height` image.
 ///
 /// After the depth sort this is a parallel counting sort: fixed chunks of
@@ -55,15 +69,7 @@ pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
     let tiles_x = width.div_ceil(TILE);
     let tiles_y = height.div_ceil(TILE);
     let ntiles = tiles_x * tiles_y;
-    // z ≥ NEAR > 0, so the IEEE bit pattern orders like the value. `splats`
-    // is in Gaussian-index order, so its position breaks ties by index.
-    let mut keys: Vec<u64> = splats
-        .par_iter()
-        .enumerate()
-        .map(|(k, s)| ((s.z.to_bits() as u64) << 32) | k as u64)
-        .collect();
-    // Keys are unique, so an unstable sort is deterministic.
-    keys.par_sort_unstable();
+    let keys = depth_keys(splats);
     // Order and tile rectangle per depth rank (one read of each splat).
     let (order, rects): (Vec<u32>, Vec<[u32; 4]>) = keys
         .par_iter()
@@ -188,15 +194,7 @@ mod tests {
         let tiles_x = width.div_ceil(TILE);
         let tiles_y = height.div_ceil(TILE);
         let ntiles = tiles_x * tiles_y;
-        // z ≥ NEAR > 0, so the IEEE bit pattern orders like the value. `splats`
-        // is in Gaussian-index order, so its position breaks ties by index.
-        let mut keys: Vec<u64> = splats
-            .par_iter()
-            .enumerate()
-            .map(|(k, s)| ((s.z.to_bits() as u64) << 32) | k as u64)
-            .collect();
-        // Keys are unique, so an unstable sort is deterministic.
-        keys.par_sort_unstable();
+        let keys = depth_keys(splats);
         let order: Vec<u32> = keys.par_iter().map(|k| (k & 0xffff_ffff) as u32).collect();
         let mut counts = vec![0usize; ntiles + 1];
         let mut splat_offsets = Vec::with_capacity(order.len() + 1);

@@ -19,14 +19,7 @@ pub struct RefMap {
 }
 
 /// Parameter groups in `RefMap::groups` order.
-pub const GROUPS: [&str; 6] = [
-    "means",
-    "log_scales",
-    "quats",
-    "opacity_logits",
-    "colors",
-    "semantics",
-];
+pub const GROUPS: [&str; 6] = vcs_slam::map::gaussians::GROUP_NAMES;
 
 impl RefMap {
     pub fn from_map(m: &GaussianMap) -> Self {
