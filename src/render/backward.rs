@@ -1,11 +1,12 @@
 //! Backward of the compositing, one tile at a time, mirroring `forward.rs`.
 //!
 //! Splats are visited back to front starting from the stored final
-//! transmittance and last-contributor count of each pixel, and every skip
-//! decision is recomputed with the same f32 expressions as the forward, so
-//! the two make identical decisions. Each splat instance gets its own
-//! gradient record (per-tile buffer); the per-Gaussian sums are formed later
-//! in a fixed order, so nothing depends on thread scheduling.
+//! transmittance and last-contributor count of each pixel, over the pixel
+//! windows the forward evaluated (replayed, not planned again), and every
+//! per-pixel skip decision is recomputed with the same f32 expressions as
+//! the forward, so the two make identical decisions. Each splat instance
+//! gets its own gradient record (per-tile buffer); the per-Gaussian sums are
+//! formed later in a fixed order, so nothing depends on thread scheduling.
 
 use super::bin::{TILE, TILE_PIXELS};
 use super::forward::{FEAT_BLOCK, PREFETCH_AHEAD, R_STRIDE, TileWins, prefetch, rec_row};
