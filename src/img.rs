@@ -31,13 +31,19 @@ const BLOCK: usize = 32;
 /// Exponent field of an f32; all ones means NaN or ±Inf.
 const EXP: u32 = 0x7f80_0000;
 
+/// Bit 31 of `(bits & EXP) + 2²³` is set exactly for NaN and ±Inf (the sum
+/// carries into bit 31 only when the exponent is all ones), so an OR of
+/// these over many values flags any non-finite one without a branch.
+#[inline(always)]
+pub(crate) fn non_finite_bit(x: f32) -> u32 {
+    (x.to_bits() & EXP) + 0x0080_0000
+}
+
 /// True when any value of `v` is NaN or ±Inf (no early exit inside a block).
 fn has_non_finite(v: &[f32]) -> bool {
     let blocks = v.chunks_exact(BLOCK);
     let tail = blocks.remainder();
-    // (bits & EXP) + 2²³ carries into bit 31 exactly when the exponent is all
-    // ones, so OR-ing those sums keeps bit 31 iff some value is non-finite.
-    let flag = |acc: u32, x: &f32| acc | ((x.to_bits() & EXP) + 0x0080_0000);
+    let flag = |acc: u32, x: &f32| acc | non_finite_bit(*x);
     let mut acc = tail.iter().fold(0u32, flag);
     for b in blocks {
         let b: &[f32; BLOCK] = b.try_into().expect("exact chunk");

@@ -12,8 +12,8 @@ use super::bin::{TILE, TILE_PIXELS};
 use super::forward::{FEAT_BLOCK, PREFETCH_AHEAD, R_STRIDE, TileWins, prefetch, rec_row};
 use super::simd::{self, Simd};
 use super::window::{
-    ALPHA_MAX, HALF, LANES, PADDED_PIXELS, ROW, SplatRec, Win, alpha_win, load_win, store_win,
-    win_xy,
+    ALPHA_MAX, HALF, LANES, PADDED_PIXELS, ROW, SplatRec, Win, alpha_win, lane_bits, load_win,
+    store_win, win_xy,
 };
 
 /// Gradient record of one splat instance: ∂L/∂(px, py, Qa, Qb, Qc, o), then
@@ -179,10 +179,7 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
                 alpha[l] = f32::from_bits(alpha[l].to_bits() & on);
                 on_m[l] = on;
             }
-            let mut mask = 0u32;
-            for (l, &b) in on_m.iter().enumerate() {
-                mask |= (b & 1) << l;
-            }
+            let mut mask = lane_bits(&on_m);
             if mask == 0 {
                 continue;
             }

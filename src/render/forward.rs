@@ -1,6 +1,6 @@
 //! Front-to-back compositing of one 16×16 tile (SPEC §3).
 //!
-//! Per splat the tile is processed row by row, 16 pixel lanes at a time, with
+//! Per splat the tile is processed in 8-pixel windows over its rows, with
 //! branch-free masks so the loops vectorise. Per pixel, exactly:
 //! `σ = ½(Qa dx² + Qc dy²) + Qb dx dy` (skip if σ < 0),
 //! `α = min(0.99, o·exp(−σ))` (skip if α < 1/255),
@@ -10,8 +10,8 @@ use super::bin::{TILE, TILE_PIXELS};
 #[cfg(target_arch = "x86_64")]
 use super::simd::Level;
 use super::window::{
-    HALF, LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, T_MIN, Win, alpha_win, load_win,
-    store_win, win_xy, windows,
+    HALF, LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, T_MIN, Win, alpha_win, lane_bits,
+    load_win, store_win, win_xy, windows,
 };
 
 /// Record layout of a packed splat instance (f32 each).
@@ -282,10 +282,7 @@ fn tile_kernel<const NB: usize>((records, feats, nfp, ox, oy, width, height, out
             store_win(&mut t, qw, &tr);
             store_win(&mut t_stop, qw, &sr);
             store_win(&mut last, qw, &lr);
-            let mut mask = 0u32;
-            for (l, &b) in blend_m.iter().enumerate() {
-                mask |= (b & 1) << l;
-            }
+            let mut mask = lane_bits(&blend_m);
             blends += mask.count_ones() as u64;
             // Per blended pixel, its channels are contiguous: a few full
             // vectors per blend instead of one mostly idle lane vector per

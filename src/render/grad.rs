@@ -10,7 +10,7 @@ use super::project::Cam;
 use super::reduce;
 use super::{BackwardTimings, GradRequest, Gradients, ImageGrads, Saved};
 use crate::geom::{Intrinsics, Pose};
-use crate::img::Image;
+use crate::img::{Image, non_finite_bit};
 use crate::map::{GaussianMap, MapGrads};
 use crate::{Error, Result};
 use rayon::prelude::*;
@@ -82,13 +82,6 @@ fn check_finite_all(named: &[Named]) -> Result<()> {
     named
         .iter()
         .try_for_each(|(what, img)| img.check_finite(what))
-}
-
-/// Bit 31 of `(bits & EXP) + 2²³` is set exactly for NaN and ±Inf, so an OR
-/// of these over many values flags any non-finite one without a branch.
-#[inline(always)]
-fn non_finite_bit(v: f32) -> u32 {
-    (v.to_bits() & 0x7f80_0000) + 0x0080_0000
 }
 
 /// Per-worker tile inputs, reused from tile to tile.

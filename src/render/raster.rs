@@ -180,13 +180,9 @@ mod tests {
         let (w, h) = (150usize, 37usize);
         let k = Intrinsics::new(90.0, 90.0, 74.5, 18.0, w, h).unwrap();
         let mut m = GaussianMap::new(ScaleKind::Isotropic, 3);
-        let mut state = 7u64;
-        let mut rnd = || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 40) as f32 / (1u64 << 24) as f32
-        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut rnd = || rng.random::<f32>();
         for _ in 0..400 {
             let z = 1.0 + 2.0 * rnd();
             let (x, y) = ((rnd() - 0.5) * 1.8 * z, (rnd() - 0.5) * 0.5 * z);

@@ -10,7 +10,7 @@ use std::sync::OnceLock;
 /// Which build of the tile kernels runs. Every level gives the same bits
 /// (same IEEE operations in the same order, no FMA); higher levels only run
 /// faster.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Level {
     Portable,
     Avx2,

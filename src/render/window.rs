@@ -54,7 +54,8 @@ pub(crate) struct SplatRec {
     pub o: f32,
     pub bx0: f32,
     pub bx1: f32,
-    /// [`span_consts`] of the splat.
+    /// [`span_consts`] of the splat: σ threshold ln(255·o) with slack,
+    /// Schur complement det(Q)/Qa (σ_min(dy) = ½ dy² · schur), 1/Qa.
     pub tau: f32,
     pub schur: f32,
     pub inv_qa: f32,
@@ -102,11 +103,7 @@ pub(crate) const PADDED_PIXELS: usize = TILE * ROW;
 /// per-pixel tests of [`alpha_win`] still decide).
 #[derive(Clone, Copy)]
 pub(crate) struct Span {
-    /// σ threshold ln(255·o), with slack far above f32 rounding.
-    tau: f32,
-    /// Schur complement det(Q)/Qa: σ_min(dy) = ½ dy² · schur.
-    schur: f32,
-    inv_qa: f32,
+    /// The splat's pixel box clipped to the tile's columns (image columns).
     x0: usize,
     x1: usize,
 }
@@ -115,9 +112,6 @@ impl Span {
     #[inline(always)]
     pub fn new(s: &SplatRec, ox: usize) -> Self {
         Self {
-            tau: s.tau,
-            schur: s.schur,
-            inv_qa: s.inv_qa,
             x0: (s.bx0 as usize).max(ox),
             x1: (s.bx1 as usize).min(ox + TILE - 1),
         }
@@ -143,14 +137,14 @@ impl Span {
         let mut ok = [false; TILE];
         for r in 0..TILE {
             let dy = (oyf + r as f32) - s.py;
-            let smin = 0.5 * dy * dy * self.schur;
+            let smin = 0.5 * dy * dy * s.schur;
             // σ(dx) ≤ τ ⇔ |dx − dx*| ≤ sqrt(2(τ − σmin)/Qa), dx* = −Qb dy / Qa.
             // The f32 rounding of the centre and half-width is below 1e-3 px
             // for any image under ~10k px; the margin covers it many times
             // over (a whole pixel made a third of the rows one window too
             // wide).
-            let half = (2.0 * (self.tau - smin) * self.inv_qa).sqrt() + 0.25;
-            let c = s.px - s.qb * dy * self.inv_qa;
+            let half = (2.0 * (s.tau - smin) * s.inv_qa).sqrt() + 0.25;
+            let c = s.px - s.qb * dy * s.inv_qa;
             let lo = (c - half).ceil();
             let hi = (c + half).floor();
             // Degenerate numbers cannot bound the row: keep the whole box.
@@ -159,7 +153,7 @@ impl Span {
             let a = if nan { x0f } else { lo.max(x0f) };
             let b = if nan { x1f } else { hi.min(x1f) };
             // (NaN σmin keeps the row, like NaN bounds do.)
-            let off = smin > self.tau;
+            let off = smin > s.tau;
             let empty = a > b;
             ok[r] = !off & !reject & !empty;
             c0[r] = a - oxf;
@@ -355,6 +349,16 @@ pub(crate) fn alpha_win(
         alpha[l] = if valid { a } else { 0.0 };
         e[l] = ee;
     }
+}
+
+/// Bit `l` set where lane mask `m[l]` (0 or `u32::MAX`) is set.
+#[inline(always)]
+pub(crate) fn lane_bits(m: &[u32; LANES]) -> u32 {
+    let mut bits = 0u32;
+    for (l, &b) in m.iter().enumerate() {
+        bits |= (b & 1) << l;
+    }
+    bits
 }
 
 /// The `LANES` values of window halves at `qa` and `qb` of a padded array.
