@@ -183,6 +183,22 @@ fn cpu_seconds() -> f64 {
     (tick(11) + tick(12)) / 100.0
 }
 
+/// Minor page faults of this process so far (Linux `/proc/self/stat`; 0
+/// elsewhere): fresh multi-MB buffers cost about 1.5 µs per 4 KiB page here.
+fn minor_faults() -> u64 {
+    let Ok(s) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0;
+    };
+    let Some(rest) = s.rsplit(')').next() else {
+        return 0;
+    };
+    // Field 10 of the full line (minflt) is 7 here.
+    rest.split_whitespace()
+        .nth(7)
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0)
+}
+
 /// Median-of-N stage breakdown (`RASTER_BENCH_REPS`, default 5), printed
 /// once per case, with the fastest run's stages next to it.
 fn breakdown(cs: &[Case]) {
@@ -194,6 +210,7 @@ fn breakdown(cs: &[Case]) {
     for cs in cs {
         let mut rows = Vec::new();
         let cpu0 = cpu_seconds();
+        let flt0 = minor_faults();
         let wall0 = std::time::Instant::now();
         for _ in 0..reps {
             let t = std::time::Instant::now();
@@ -216,6 +233,7 @@ fn breakdown(cs: &[Case]) {
             ));
         }
         let cpu = (cpu_seconds() - cpu0) / reps as f64;
+        let faults = (minor_faults() - flt0) / reps as u64;
         let wall = wall0.elapsed().as_secs_f64() / reps as f64;
         rows.sort_by(|a, b| (a.0 + a.1).partial_cmp(&(b.0 + b.1)).unwrap());
         let (f0, b0, ft0, bt0, ..) = rows[0];
@@ -237,7 +255,7 @@ fn breakdown(cs: &[Case]) {
             "{}: {} Gaussians, {vis} visible, {inst} tile instances, {blends} blends | forward {:.1} ms \
              (project {:.1}, bin+pack {:.1}, raster {:.1}) = {:.0} M blends/s | backward {:.1} ms \
              (tiles {:.1}, reduce+project {:.1}) | total {:.1} ms | mean per fwd+bwd: wall {:.1} ms, \
-             CPU {:.1} ms",
+             CPU {:.1} ms, {faults} page faults",
             cs.name,
             cs.map.len(),
             fwd * 1e3,

@@ -9,12 +9,11 @@
 //! formed later in a fixed order, so nothing depends on thread scheduling.
 
 use super::bin::{TILE, TILE_PIXELS};
-use super::forward::{FEAT_BLOCK, PREFETCH_AHEAD, R_STRIDE, TileWins, prefetch, rec_row};
-use super::simd::{self, Simd};
-use super::window::{
-    ALPHA_MAX, HALF, LANES, PADDED_PIXELS, ROW, SplatRec, Win, alpha_win, lane_bits, load_win,
-    store_win, win_xy,
+use super::forward::{
+    FEAT_BLOCK, PREFETCH_AHEAD, PREFETCH_RECORDS, R_STRIDE, TileWins, prefetch, rec_row,
 };
+use super::simd::{self, Simd};
+use super::window::{ALPHA_MAX, HALF, PADDED_PIXELS, ROW, SplatRec, Win, alpha_win, win_xy};
 
 /// Gradient record of one splat instance: ∂L/∂(px, py, Qa, Qb, Qc, o), then
 /// ∂L/∂feature for each active channel.
@@ -127,9 +126,7 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
     let nb = nap / FEAT_BLOCK;
     let mut fa = B::filled(nb, S::zero());
     let mut dfeat = B::filled(nb, S::zero());
-    let mut wrow = [0.0f32; LANES];
-    let mut alpha = [0.0f32; LANES];
-    let mut e = [0.0f32; LANES];
+    let c = S::splat;
     for k in (0..kmax).rev() {
         let o_rec = &mut out[k * gstride..(k + 1) * gstride];
         // The forward's windows of this splat (none: nothing to do).
@@ -144,6 +141,10 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
         let row = rec_row(rec);
         let feat = &feats[row * nfp..(row + 1) * nfp];
         // Back to front: fetch the feature row of an earlier splat ahead.
+        if k >= PREFETCH_RECORDS {
+            let a = (k - PREFETCH_RECORDS) * R_STRIDE;
+            prefetch(&records[a..a + R_STRIDE]);
+        }
         if k >= PREFETCH_AHEAD {
             let r = rec_row(&records[(k - PREFETCH_AHEAD) * R_STRIDE..]);
             prefetch(&feats[r * nfp..(r + 1) * nfp]);
@@ -157,48 +158,43 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
             }
             *fv = S::load(&f8);
         }
-        let kk = (k + 1) as f32;
-        let mut d = [[0.0f32; LANES]; 6];
+        let kk = c((k + 1) as f32);
+        let (one, zero) = (c(1.0), S::zero());
+        let (qav, qbv, qcv, ov) = (c(qa), c(qb), c(qc), c(o));
+        let mut d = [S::zero(); 6];
         dfeat.as_mut().iter_mut().for_each(|v| *v = S::zero());
         let mut touched = false;
         for &packed in wins {
             let win = Win::unpack(packed, oy);
-            let qw = win.q(oy);
-            let lr = load_win(&lastf, qw);
+            let (q0, q1) = win.q(oy);
+            let lr = S::load2(&lastf, q0, q1);
             // No pixel of the window blended this splat or a later one:
             // nothing to do, skip the α evaluation.
-            if !lr.iter().any(|&v| kk <= v) {
+            let later = S::le(kk, lr);
+            if S::movemask(later) == 0 {
                 continue;
             }
-            let (u, dx, dy) = win_xy(&sp, ox, &win);
-            alpha_win(&sp, &u, &dx, &dy, &mut alpha, &mut e);
+            let xy = win_xy::<S>(&sp, ox, &win);
+            let (alpha, e) = alpha_win::<S>(&sp, &xy);
             // Active: blended in the forward (valid and not after the last).
-            let mut on_m = [0u32; LANES];
-            for l in 0..LANES {
-                let on = (((alpha[l] > 0.0) & (kk <= lr[l])) as u32).wrapping_neg();
-                alpha[l] = f32::from_bits(alpha[l].to_bits() & on);
-                on_m[l] = on;
-            }
-            let mut mask = lane_bits(&on_m);
+            let on = S::and(S::gt(alpha, zero), later);
+            let alpha = S::and(alpha, on);
+            let mut mask = S::movemask(on);
             if mask == 0 {
                 continue;
             }
             touched = true;
-            let mut tr = load_win(&t, qw);
-            let mut gsr = load_win(&gs, qw);
-            let mut tk = [0.0f32; LANES];
-            let mut inv = [0.0f32; LANES];
-            for l in 0..LANES {
-                let a = alpha[l];
-                // One division per lane: T before this splat and
-                // 1/(1 − α) for the ∂L/∂α term below.
-                inv[l] = 1.0 / (1.0 - a);
-                tk[l] = tr[l] * inv[l];
-                wrow[l] = if a > 0.0 { a * tk[l] } else { 0.0 };
-            }
+            let tr = S::load2(&t, q0, q1);
+            let gsr = S::load2(&gs, q0, q1);
+            // One division per lane: T before this splat and 1/(1 − α) for
+            // the ∂L/∂α term below.
+            let inv = S::div(one, S::sub(one, alpha));
+            let tk = S::mul(tr, inv);
+            let w = S::and(S::mul(alpha, tk), on);
+            let wrow = S::store(w);
             // Per active pixel, one pass over its contiguous channels:
             // G·f for ∂L/∂α and w·G for ∂L/∂f (inactive lanes keep gf = 0).
-            let mut gf = [0.0f32; LANES];
+            let mut gf = S::zero();
             let base = win.pixel_bases(oy);
             while mask != 0 {
                 let l = mask.trailing_zeros() as usize;
@@ -215,36 +211,31 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
                     s8 = S::add(s8, S::mul(gv, *fv));
                     *dv = S::add(*dv, S::mul(w, gv));
                 }
-                gf[l] = S::hsum(s8);
+                gf = S::with_hsum(gf, l, s8);
             }
-            for l in 0..LANES {
-                let (dx, dy) = (dx[l], dy[l]);
-                let a = alpha[l];
-                let on = a > 0.0;
-                let w = wrow[l];
-                let da = tk[l] * gf[l] - gsr[l] * inv[l];
-                // No gradient through the 0.99 clamp.
-                let live = on & (o * e[l] < ALPHA_MAX);
-                tr[l] = if on { tk[l] } else { tr[l] };
-                gsr[l] += w * gf[l];
-                let da = if live { da } else { 0.0 };
-                let ds = -a * da;
-                d[0][l] += -ds * (qa * dx + qb * dy);
-                d[1][l] += -ds * (qc * dy + qb * dx);
-                d[2][l] += ds * 0.5 * dx * dx;
-                d[3][l] += ds * dx * dy;
-                d[4][l] += ds * 0.5 * dy * dy;
-                d[5][l] += e[l] * da;
-            }
-            store_win(&mut t, qw, &tr);
-            store_win(&mut gs, qw, &gsr);
+            let (dx, dy) = (xy.dx, xy.dy);
+            let da = S::sub(S::mul(tk, gf), S::mul(gsr, inv));
+            // No gradient through the 0.99 clamp.
+            let live = S::and(on, S::lt(S::mul(ov, e), c(ALPHA_MAX)));
+            S::store2(&mut t, q0, q1, S::select(on, tk, tr));
+            S::store2(&mut gs, q0, q1, S::add(gsr, S::mul(w, gf)));
+            let da = S::and(live, da);
+            let ds = S::mul(S::neg(alpha), da);
+            let nds = S::neg(ds);
+            let half_ds = S::mul(ds, c(0.5));
+            d[0] = S::add(d[0], S::mul(nds, S::add(S::mul(qav, dx), S::mul(qbv, dy))));
+            d[1] = S::add(d[1], S::mul(nds, S::add(S::mul(qcv, dy), S::mul(qbv, dx))));
+            d[2] = S::add(d[2], S::mul(S::mul(half_ds, dx), dx));
+            d[3] = S::add(d[3], S::mul(S::mul(ds, dx), dy));
+            d[4] = S::add(d[4], S::mul(S::mul(half_ds, dy), dy));
+            d[5] = S::add(d[5], S::mul(e, da));
         }
         if !touched {
             o_rec.iter_mut().for_each(|v| *v = 0.0);
             continue;
         }
         for (q, dq) in d.iter().enumerate() {
-            o_rec[q] = dq.iter().sum();
+            o_rec[q] = S::store(*dq).iter().sum();
         }
         for (dst, dv) in o_rec[G_FEAT..].chunks_mut(FEAT_BLOCK).zip(dfeat.as_ref()) {
             dst.copy_from_slice(&S::store(*dv)[..dst.len()]);

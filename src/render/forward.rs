@@ -9,9 +9,9 @@
 use super::bin::{TILE, TILE_PIXELS};
 #[cfg(target_arch = "x86_64")]
 use super::simd::Level;
+use super::simd::{self, Simd};
 use super::window::{
-    HALF, LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, T_MIN, Win, alpha_win, lane_bits,
-    load_win, store_win, win_xy, windows,
+    HALF, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, T_MIN, Win, alpha_win, win_xy, windows,
 };
 
 /// Record layout of a packed splat instance (f32 each).
@@ -66,6 +66,9 @@ pub(crate) fn rec_row(rec: &[f32]) -> usize {
 
 /// How many splats ahead the tile loops prefetch feature rows.
 pub(crate) const PREFETCH_AHEAD: usize = 4;
+/// How many splats ahead the tile loops prefetch records: far enough that
+/// the record is in cache when the feature prefetch above reads its row.
+pub(crate) const PREFETCH_RECORDS: usize = 4 * PREFETCH_AHEAD;
 
 /// Asks the CPU to start loading `s` into cache (a hint: no effect on
 /// results, a no-op off x86-64).
@@ -144,7 +147,7 @@ pub(crate) fn render_tile(
         // SAFETY: `level` only reports what the CPU supports.
         return unsafe { render_tile_avx2(records, feats, nfp, ox, oy, width, height, out) };
     }
-    render_tile_impl(records, feats, nfp, ox, oy, width, height, out)
+    render_tile_impl::<simd::Portable>(records, feats, nfp, ox, oy, width, height, out)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -160,12 +163,12 @@ unsafe fn render_tile_avx2(
     height: usize,
     out: &mut TileOut,
 ) {
-    render_tile_impl(records, feats, nfp, ox, oy, width, height, out)
+    render_tile_impl::<simd::Avx>(records, feats, nfp, ox, oy, width, height, out)
 }
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn render_tile_impl(
+fn render_tile_impl<S: Simd>(
     records: &[f32],
     feats: &[f32],
     nfp: usize,
@@ -180,11 +183,11 @@ fn render_tile_impl(
     // unrolled (0 = any count, from `nfp`).
     let a = (records, feats, nfp, ox, oy, width, height, out);
     match nfp / FEAT_BLOCK {
-        1 => tile_kernel::<1>(a),
-        2 => tile_kernel::<2>(a),
-        3 => tile_kernel::<3>(a),
-        4 => tile_kernel::<4>(a),
-        _ => tile_kernel::<0>(a),
+        1 => tile_kernel::<S, 1>(a),
+        2 => tile_kernel::<S, 2>(a),
+        3 => tile_kernel::<S, 3>(a),
+        4 => tile_kernel::<S, 4>(a),
+        _ => tile_kernel::<S, 0>(a),
     }
 }
 
@@ -200,7 +203,9 @@ type KernelArgs<'a> = (
 );
 
 #[inline(always)]
-fn tile_kernel<const NB: usize>((records, feats, nfp, ox, oy, width, height, out): KernelArgs) {
+fn tile_kernel<S: Simd, const NB: usize>(
+    (records, feats, nfp, ox, oy, width, height, out): KernelArgs,
+) {
     out.wins.wins.clear();
     out.wins.end.clear();
     let acc = &mut out.acc;
@@ -220,9 +225,6 @@ fn tile_kernel<const NB: usize>((records, feats, nfp, ox, oy, width, height, out
         }
     }
     let mut blends = 0u64;
-    let mut wrow = [0.0f32; LANES];
-    let mut alpha = [0.0f32; LANES];
-    let mut e = [0.0f32; LANES];
     let mut wins = [Win::row(0, 0); MAX_WINS];
     let nrec = records.len() / R_STRIDE;
     for k in 0..nrec {
@@ -239,6 +241,12 @@ fn tile_kernel<const NB: usize>((records, feats, nfp, ox, oy, width, height, out
         let feat = &feats[row * nfp..(row + 1) * nfp];
         // Feature rows are in Gaussian order, records in depth order: fetch
         // a later splat's row now so its cache miss overlaps this splat.
+        // Records were just written by other tasks (not in this core's
+        // cache), and the feature prefetch reads a later one's row.
+        let ahead = (k + PREFETCH_RECORDS) * R_STRIDE;
+        if let Some(r) = records.get(ahead..ahead + R_STRIDE) {
+            prefetch(r);
+        }
         if k + PREFETCH_AHEAD < nrec {
             let r = rec_row(&records[(k + PREFETCH_AHEAD) * R_STRIDE..]);
             prefetch(&feats[r * nfp..(r + 1) * nfp]);
@@ -253,36 +261,27 @@ fn tile_kernel<const NB: usize>((records, feats, nfp, ox, oy, width, height, out
         let nw = windows(&span, &sp, ox, oy, y0, y1, &mut wins);
         out.wins.wins.extend(wins[..nw].iter().map(|w| w.pack(oy)));
         out.wins.end.push(out.wins.wins.len() as u32);
+        let (one, tmin, zero, kk) = (S::splat(1.0), S::splat(T_MIN), S::zero(), S::splat(kk));
         for win in &wins[..nw] {
-            let (u, dx, dy) = win_xy(&sp, ox, win);
-            alpha_win(&sp, &u, &dx, &dy, &mut alpha, &mut e);
-            let qw = win.q(oy);
-            let mut tr = load_win(&t, qw);
-            let mut sr = load_win(&t_stop, qw);
-            let mut lr = load_win(&last, qw);
-            // Branch-free lane logic on bit masks, so it compiles to
-            // vector compares and selects (exact: no arithmetic changes).
-            let mut blend_m = [0u32; LANES];
-            for l in 0..LANES {
-                // a = 0 (skipped) or tt = 0 (finished) give w = 0 and leave
-                // the pixel as it is; a non-finished pixel has tt ≥ 1e-4.
-                let tt = tr[l];
-                let w = alpha[l] * tt;
-                let nt = tt * (1.0 - alpha[l]);
-                let keep = ((nt >= T_MIN) as u32).wrapping_neg();
-                let hit = ((w > 0.0) as u32).wrapping_neg();
-                let stop = hit & !keep;
-                let blend = hit & keep;
-                wrow[l] = f32::from_bits(w.to_bits() & keep);
-                tr[l] = f32::from_bits(nt.to_bits() & keep);
-                sr[l] = f32::from_bits((tt.to_bits() & stop) | (sr[l].to_bits() & !stop));
-                lr[l] = f32::from_bits((kk.to_bits() & blend) | (lr[l].to_bits() & !blend));
-                blend_m[l] = blend;
-            }
-            store_win(&mut t, qw, &tr);
-            store_win(&mut t_stop, qw, &sr);
-            store_win(&mut last, qw, &lr);
-            let mut mask = lane_bits(&blend_m);
+            let (alpha, _) = alpha_win::<S>(&sp, &win_xy::<S>(&sp, ox, win));
+            let (qa, qb) = win.q(oy);
+            let tt = S::load2(&t, qa, qb);
+            // Branch-free lane logic on masks (exact: no arithmetic changes).
+            // α = 0 (skipped) or T = 0 (finished) give w = 0 and leave the
+            // pixel as it is; a non-finished pixel has T ≥ 1e-4.
+            let w = S::mul(alpha, tt);
+            let nt = S::mul(tt, S::sub(one, alpha));
+            let keep = S::ge(nt, tmin);
+            let hit = S::gt(w, zero);
+            let stop = S::andnot(keep, hit);
+            let blend = S::and(hit, keep);
+            let wrow = S::store(S::and(w, keep));
+            S::store2(&mut t, qa, qb, S::and(nt, keep));
+            let sr = S::load2(&t_stop, qa, qb);
+            S::store2(&mut t_stop, qa, qb, S::select(stop, tt, sr));
+            let lr = S::load2(&last, qa, qb);
+            S::store2(&mut last, qa, qb, S::select(blend, kk, lr));
+            let mut mask = S::movemask(blend);
             blends += mask.count_ones() as u64;
             // Per blended pixel, its channels are contiguous: a few full
             // vectors per blend instead of one mostly idle lane vector per
@@ -375,7 +374,7 @@ mod tests {
         for nfeat in [5, 22, 40] {
             let (recs, feats, nfp) = test_tile(nfeat);
             let mut a = TileOut::default();
-            render_tile_impl(&recs, &feats, nfp, 0, 0, 16, 14, &mut a);
+            render_tile_impl::<simd::Portable>(&recs, &feats, nfp, 0, 0, 16, 14, &mut a);
             let mut b = TileOut::default();
             // SAFETY: AVX2 checked above.
             unsafe { render_tile_avx2(&recs, &feats, nfp, 0, 0, 16, 14, &mut b) };

@@ -54,6 +54,40 @@ pub(crate) trait Simd: Copy {
     fn mul(a: Self::V, b: Self::V) -> Self::V;
     /// `((v0 + v4) + (v2 + v6)) + ((v1 + v5) + (v3 + v7))`.
     fn hsum(v: Self::V) -> f32;
+    /// `acc` with lane `l` (< 8) replaced by [`Simd::hsum`]`(v)`, without a
+    /// trip through memory (eight scalar stores then a vector load stall
+    /// the store forwarding).
+    fn with_hsum(acc: Self::V, l: usize, v: Self::V) -> Self::V;
+    fn sub(a: Self::V, b: Self::V) -> Self::V;
+    fn div(a: Self::V, b: Self::V) -> Self::V;
+    /// `a < b ? a : b` per lane (x86 `minps`: `b` when either is NaN).
+    fn min(a: Self::V, b: Self::V) -> Self::V;
+    /// `a > b ? a : b` per lane (x86 `maxps`: `b` when either is NaN).
+    fn max(a: Self::V, b: Self::V) -> Self::V;
+    /// Sign flipped (exact, also for zeros).
+    fn neg(a: Self::V) -> Self::V;
+    /// Lane masks (all bits set where true; false on NaN).
+    fn ge(a: Self::V, b: Self::V) -> Self::V;
+    fn gt(a: Self::V, b: Self::V) -> Self::V;
+    fn le(a: Self::V, b: Self::V) -> Self::V;
+    fn lt(a: Self::V, b: Self::V) -> Self::V;
+    /// Bitwise `a & b`.
+    fn and(a: Self::V, b: Self::V) -> Self::V;
+    /// Bitwise `!a & b`.
+    fn andnot(a: Self::V, b: Self::V) -> Self::V;
+    /// `m ? a : b` per lane for a lane mask `m`.
+    fn select(m: Self::V, a: Self::V, b: Self::V) -> Self::V;
+    /// Bit `l` set where lane `l`'s sign bit is (for lane masks: where set).
+    fn movemask(m: Self::V) -> u32;
+    /// Lanes `0..4` = `a`, lanes `4..8` = `b`.
+    fn halves(a: f32, b: f32) -> Self::V;
+    /// Lanes `0..4` from `s[qa..qa + 4]`, lanes `4..8` from `s[qb..qb + 4]`.
+    fn load2(s: &[f32], qa: usize, qb: usize) -> Self::V;
+    /// Writes what [`Simd::load2`] read (the two halves must not overlap).
+    fn store2(s: &mut [f32], qa: usize, qb: usize, v: Self::V);
+    /// Per lane the float with bits `(bits(k) − c) << 23` (wrapping), the
+    /// power of two in `exp`.
+    fn pow2_bits(k: Self::V, c: u32) -> Self::V;
 }
 
 /// Plain arrays; the compiler vectorises what it can.
@@ -90,6 +124,97 @@ impl Simd for Portable {
     fn hsum(v: Self::V) -> f32 {
         ((v[0] + v[4]) + (v[2] + v[6])) + ((v[1] + v[5]) + (v[3] + v[7]))
     }
+    #[inline(always)]
+    fn with_hsum(acc: Self::V, l: usize, v: Self::V) -> Self::V {
+        let mut r = acc;
+        r[l] = Self::hsum(v);
+        r
+    }
+    #[inline(always)]
+    fn sub(a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|j| a[j] - b[j])
+    }
+    #[inline(always)]
+    fn div(a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|j| a[j] / b[j])
+    }
+    #[inline(always)]
+    fn min(a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|j| if a[j] < b[j] { a[j] } else { b[j] })
+    }
+    #[inline(always)]
+    fn max(a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|j| if a[j] > b[j] { a[j] } else { b[j] })
+    }
+    #[inline(always)]
+    fn neg(a: Self::V) -> Self::V {
+        std::array::from_fn(|j| -a[j])
+    }
+    #[inline(always)]
+    fn ge(a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|j| mask(a[j] >= b[j]))
+    }
+    #[inline(always)]
+    fn gt(a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|j| mask(a[j] > b[j]))
+    }
+    #[inline(always)]
+    fn le(a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|j| mask(a[j] <= b[j]))
+    }
+    #[inline(always)]
+    fn lt(a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|j| mask(a[j] < b[j]))
+    }
+    #[inline(always)]
+    fn and(a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|j| f32::from_bits(a[j].to_bits() & b[j].to_bits()))
+    }
+    #[inline(always)]
+    fn andnot(a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|j| f32::from_bits(!a[j].to_bits() & b[j].to_bits()))
+    }
+    #[inline(always)]
+    fn select(m: Self::V, a: Self::V, b: Self::V) -> Self::V {
+        std::array::from_fn(|j| {
+            let m = m[j].to_bits();
+            f32::from_bits((a[j].to_bits() & m) | (b[j].to_bits() & !m))
+        })
+    }
+    #[inline(always)]
+    fn movemask(m: Self::V) -> u32 {
+        let mut bits = 0u32;
+        for (l, v) in m.iter().enumerate() {
+            bits |= (v.to_bits() >> 31) << l;
+        }
+        bits
+    }
+    #[inline(always)]
+    fn halves(a: f32, b: f32) -> Self::V {
+        std::array::from_fn(|j| if j < W / 2 { a } else { b })
+    }
+    #[inline(always)]
+    fn load2(s: &[f32], qa: usize, qb: usize) -> Self::V {
+        let mut v = [0.0f32; W];
+        v[..W / 2].copy_from_slice(&s[qa..qa + W / 2]);
+        v[W / 2..].copy_from_slice(&s[qb..qb + W / 2]);
+        v
+    }
+    #[inline(always)]
+    fn store2(s: &mut [f32], qa: usize, qb: usize, v: Self::V) {
+        s[qa..qa + W / 2].copy_from_slice(&v[..W / 2]);
+        s[qb..qb + W / 2].copy_from_slice(&v[W / 2..]);
+    }
+    #[inline(always)]
+    fn pow2_bits(k: Self::V, c: u32) -> Self::V {
+        std::array::from_fn(|j| f32::from_bits(k[j].to_bits().wrapping_sub(c) << 23))
+    }
+}
+
+/// A lane mask value: all bits set for `true`.
+#[inline(always)]
+fn mask(b: bool) -> f32 {
+    f32::from_bits((b as u32).wrapping_neg())
 }
 
 /// AVX registers. Only instantiated inside `#[target_feature(enable =
@@ -143,6 +268,97 @@ mod avx {
                 _mm_cvtss_f32(_mm_add_ss(h2, _mm_movehdup_ps(h2)))
             }
         }
+        #[inline(always)]
+        fn with_hsum(acc: Self::V, l: usize, v: Self::V) -> Self::V {
+            unsafe {
+                // The tree of `hsum` in every lane: each step adds lane
+                // pairs in both orders, and IEEE addition is commutative.
+                let h = _mm256_add_ps(v, _mm256_permute2f128_ps::<1>(v, v));
+                let h = _mm256_add_ps(h, _mm256_permute_ps::<0b01_00_11_10>(h));
+                let h = _mm256_add_ps(h, _mm256_permute_ps::<0b10_11_00_01>(h));
+                let lane = _mm256_cmpeq_epi32(
+                    _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+                    _mm256_set1_epi32(l as i32),
+                );
+                _mm256_blendv_ps(acc, h, _mm256_castsi256_ps(lane))
+            }
+        }
+        #[inline(always)]
+        fn sub(a: Self::V, b: Self::V) -> Self::V {
+            unsafe { _mm256_sub_ps(a, b) }
+        }
+        #[inline(always)]
+        fn div(a: Self::V, b: Self::V) -> Self::V {
+            unsafe { _mm256_div_ps(a, b) }
+        }
+        #[inline(always)]
+        fn min(a: Self::V, b: Self::V) -> Self::V {
+            unsafe { _mm256_min_ps(a, b) }
+        }
+        #[inline(always)]
+        fn max(a: Self::V, b: Self::V) -> Self::V {
+            unsafe { _mm256_max_ps(a, b) }
+        }
+        #[inline(always)]
+        fn neg(a: Self::V) -> Self::V {
+            unsafe { _mm256_xor_ps(a, _mm256_set1_ps(-0.0)) }
+        }
+        #[inline(always)]
+        fn ge(a: Self::V, b: Self::V) -> Self::V {
+            unsafe { _mm256_cmp_ps::<_CMP_GE_OQ>(a, b) }
+        }
+        #[inline(always)]
+        fn gt(a: Self::V, b: Self::V) -> Self::V {
+            unsafe { _mm256_cmp_ps::<_CMP_GT_OQ>(a, b) }
+        }
+        #[inline(always)]
+        fn le(a: Self::V, b: Self::V) -> Self::V {
+            unsafe { _mm256_cmp_ps::<_CMP_LE_OQ>(a, b) }
+        }
+        #[inline(always)]
+        fn lt(a: Self::V, b: Self::V) -> Self::V {
+            unsafe { _mm256_cmp_ps::<_CMP_LT_OQ>(a, b) }
+        }
+        #[inline(always)]
+        fn and(a: Self::V, b: Self::V) -> Self::V {
+            unsafe { _mm256_and_ps(a, b) }
+        }
+        #[inline(always)]
+        fn andnot(a: Self::V, b: Self::V) -> Self::V {
+            unsafe { _mm256_andnot_ps(a, b) }
+        }
+        #[inline(always)]
+        fn select(m: Self::V, a: Self::V, b: Self::V) -> Self::V {
+            // Lane masks are all-or-nothing, so the sign bit decides alone.
+            unsafe { _mm256_blendv_ps(b, a, m) }
+        }
+        #[inline(always)]
+        fn movemask(m: Self::V) -> u32 {
+            unsafe { _mm256_movemask_ps(m) as u32 }
+        }
+        #[inline(always)]
+        fn halves(a: f32, b: f32) -> Self::V {
+            unsafe { _mm256_set_m128(_mm_set1_ps(b), _mm_set1_ps(a)) }
+        }
+        #[inline(always)]
+        fn load2(s: &[f32], qa: usize, qb: usize) -> Self::V {
+            let (a, b) = (&s[qa..qa + W / 2], &s[qb..qb + W / 2]);
+            unsafe { _mm256_loadu2_m128(b.as_ptr(), a.as_ptr()) }
+        }
+        #[inline(always)]
+        fn store2(s: &mut [f32], qa: usize, qb: usize, v: Self::V) {
+            // Bounds first (both halves), then the two 16-byte stores.
+            let _ = (&s[qa..qa + W / 2], &s[qb..qb + W / 2]);
+            let p = s.as_mut_ptr();
+            unsafe { _mm256_storeu2_m128(p.add(qb), p.add(qa), v) }
+        }
+        #[inline(always)]
+        fn pow2_bits(k: Self::V, c: u32) -> Self::V {
+            unsafe {
+                let i = _mm256_sub_epi32(_mm256_castps_si256(k), _mm256_set1_epi32(c as i32));
+                _mm256_castsi256_ps(_mm256_slli_epi32::<23>(i))
+            }
+        }
     }
 }
 
@@ -177,5 +393,89 @@ mod tests {
         );
         assert_eq!(a.1.map(f32::to_bits), b.1.map(f32::to_bits));
         assert!(a.0.iter().any(|&v| v != 0.0));
+    }
+
+    /// Every operation of the two backends gives the same bits, on values
+    /// that include signed zeros, infinities, NaN and equal pairs (where
+    /// `min`/`max` must follow x86's operand order).
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn every_op_agrees_bitwise() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        #[target_feature(enable = "avx2")]
+        unsafe fn on_avx(a: [f32; W], b: [f32; W], l: usize) -> Vec<u32> {
+            ops::<Avx>(a, b, l)
+        }
+        fn ops<S: Simd>(a: [f32; W], b: [f32; W], l: usize) -> Vec<u32> {
+            let (x, y) = (S::load(&a), S::load(&b));
+            let m = S::lt(x, y);
+            let mut buf = [0.0f32; 3 * W];
+            S::store2(&mut buf, 1, 2 * W + 3, y);
+            let vs = [
+                S::add(x, y),
+                S::sub(x, y),
+                S::mul(x, y),
+                S::div(x, y),
+                S::min(x, y),
+                S::max(x, y),
+                S::neg(x),
+                S::ge(x, y),
+                S::gt(x, y),
+                S::le(x, y),
+                m,
+                S::and(x, y),
+                S::andnot(x, y),
+                S::select(m, x, y),
+                S::halves(a[1], b[2]),
+                S::load2(&buf, 1, 2 * W + 3),
+                S::pow2_bits(S::add(x, S::splat(12_582_912.0)), 0x4B40_0000 - 127),
+                S::with_hsum(x, l, y),
+            ];
+            let mut bits: Vec<u32> = vs
+                .iter()
+                .flat_map(|v| S::store(*v).map(f32::to_bits))
+                .collect();
+            bits.push(S::movemask(m));
+            bits.push(S::hsum(y).to_bits());
+            bits.extend(buf.map(f32::to_bits));
+            bits
+        }
+        let special = [
+            0.0,
+            -0.0,
+            1.0,
+            -2.5,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            3.0,
+        ];
+        for i in 0..64 {
+            let a: [f32; W] = std::array::from_fn(|j| {
+                if (i + j) % 3 == 0 {
+                    special[(i * 5 + j) % special.len()]
+                } else {
+                    ((i * 37 + j * 11) % 23) as f32 * 0.7 - 8.0
+                }
+            });
+            let b: [f32; W] = std::array::from_fn(|j| {
+                if (i + 2 * j) % 4 == 0 {
+                    special[(i + 3 * j) % special.len()]
+                } else if j % 3 == 0 {
+                    a[j]
+                } else {
+                    ((i * 13 + j * 29) % 19) as f32 * 0.9 - 7.0
+                }
+            });
+            let l = i % W;
+            // SAFETY: AVX2 checked above.
+            assert_eq!(
+                ops::<Portable>(a, b, l),
+                unsafe { on_avx(a, b, l) },
+                "case {i}"
+            );
+        }
     }
 }

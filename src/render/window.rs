@@ -5,42 +5,42 @@
 
 use super::bin::TILE;
 use super::forward::{R_IQA, R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_SCHUR, R_TAU, R_X0, R_X1};
+use super::simd::Simd;
 
 pub(crate) const ALPHA_MAX: f32 = 0.99;
 pub(crate) const ALPHA_MIN: f32 = 1.0 / 255.0;
 pub(crate) const T_MIN: f32 = 1e-4;
 
-/// `exp(−s)` for `s ≥ 0`, accurate to a few ulp, written with plain
-/// arithmetic and bit operations (no libm call, no float→int cast) so it
-/// vectorises on baseline x86-64 and ARM. `s` is clamped to [0, 30]; beyond
-/// that α is far below 1/255 anyway.
+/// `exp(−s)` per lane for `s ≥ 0`, accurate to a few ulp, from plain
+/// arithmetic and bit operations (no libm call, no float→int cast). `s` is
+/// clamped to [0, 30]; beyond that α is far below 1/255 anyway.
 #[inline(always)]
-pub(crate) fn exp_neg(s: f32) -> f32 {
+pub(crate) fn exp_neg<S: Simd>(s: S::V) -> S::V {
     const LOG2E: f32 = std::f32::consts::LOG2_E;
     const LN2_HI: f32 = 0.693_145_75;
     const LN2_LO: f32 = 1.428_606_8e-6;
     // 1.5·2²³: adding it rounds to an integer held in the low mantissa bits.
     const MAGIC: f32 = 12_582_912.0;
-    let x = -s.clamp(0.0, 30.0);
-    let kf = x * LOG2E + MAGIC;
-    let n = kf - MAGIC;
-    let r = x - n * LN2_HI - n * LN2_LO;
+    let c = S::splat;
+    let x = S::neg(S::max(S::min(s, c(30.0)), c(0.0)));
+    let kf = S::add(S::mul(x, c(LOG2E)), c(MAGIC));
+    let n = S::sub(kf, c(MAGIC));
+    let r = S::sub(S::sub(x, S::mul(n, c(LN2_HI))), S::mul(n, c(LN2_LO)));
     // Degree-6 Taylor polynomial in Estrin's form: the same terms as
     // Horner's rule with a dependency chain half as long.
-    let r2 = r * r;
-    let r4 = r2 * r2;
-    let lo = (1.0 + r) + r2 * (0.5 + r * (1.0 / 6.0));
-    let hi = (1.0 / 24.0 + r * (1.0 / 120.0)) + r2 * (1.0 / 720.0);
-    let p = lo + r4 * hi;
+    let r2 = S::mul(r, r);
+    let r4 = S::mul(r2, r2);
+    let lo = S::add(
+        S::add(c(1.0), r),
+        S::mul(r2, S::add(c(0.5), S::mul(r, c(1.0 / 6.0)))),
+    );
+    let hi = S::add(
+        S::add(c(1.0 / 24.0), S::mul(r, c(1.0 / 120.0))),
+        S::mul(r2, c(1.0 / 720.0)),
+    );
+    let p = S::add(lo, S::mul(r4, hi));
     // bits(kf) = 0x4B40_0000 + n, so 2ⁿ has bits (n + 127) << 23.
-    let bits = kf.to_bits().wrapping_sub(0x4B40_0000 - 127) << 23;
-    f32::from_bits(bits) * p
-}
-
-/// σ of pixel offset (dx, dy) = pixel − centre.
-#[inline(always)]
-pub(crate) fn sigma(qa: f32, qb: f32, qc: f32, dx: f32, dy: f32) -> f32 {
-    0.5 * (qa * dx * dx + qc * dy * dy) + qb * dx * dy
+    S::mul(S::pow2_bits(kf, 0x4B40_0000 - 127), p)
 }
 
 /// One splat's parameters as read from its record.
@@ -302,84 +302,51 @@ pub(crate) fn windows(
     n
 }
 
-/// Pixel centre `u` and offsets `dx = u − px`, `dy = y − py` of each lane of
-/// window `w` (tile origin column `ox`).
-#[inline(always)]
-pub(crate) fn win_xy(
-    s: &SplatRec,
-    ox: usize,
-    w: &Win,
-) -> ([f32; LANES], [f32; LANES], [f32; LANES]) {
-    let (ua, ub) = ((ox + w.ca) as f32, (ox + w.cb) as f32);
-    let (dya, dyb) = (w.ya as f32 - s.py, w.yb as f32 - s.py);
-    let mut u = [0.0f32; LANES];
-    let mut dx = [0.0f32; LANES];
-    let mut dy = [0.0f32; LANES];
-    for l in 0..LANES {
-        // Integer-valued, so exact however it is formed.
-        u[l] = if l < HALF {
-            ua + l as f32
-        } else {
-            ub + (l - HALF) as f32
-        };
-        dx[l] = u[l] - s.px;
-        dy[l] = if l < HALF { dya } else { dyb };
-    }
-    (u, dx, dy)
+/// Per lane of window `w` (tile origin column `ox`): the pixel centre's
+/// column `u` and the offsets `dx = u − px`, `dy = y − py` from the splat
+/// centre, in pixels.
+pub(crate) struct WinXy<V> {
+    pub u: V,
+    pub dx: V,
+    pub dy: V,
 }
 
-/// α of one splat for the pixels of a window (lane centres `u`, offsets
-/// `dx`, `dy` from [`win_xy`]): `alpha[l]` is 0 where the pixel is skipped
-/// (outside the pixel box, σ < 0, α < 1/255), `e[l] = exp(−σ)`. Forward and
-/// backward both call this, so they make bit-identical decisions.
 #[inline(always)]
-pub(crate) fn alpha_win(
-    s: &SplatRec,
-    u: &[f32; LANES],
-    dx: &[f32; LANES],
-    dy: &[f32; LANES],
-    alpha: &mut [f32; LANES],
-    e: &mut [f32; LANES],
-) {
-    for l in 0..LANES {
-        let sg = sigma(s.qa, s.qb, s.qc, dx[l], dy[l]);
-        let ee = exp_neg(sg);
-        let a = (s.o * ee).min(ALPHA_MAX);
-        let valid = (u[l] >= s.bx0) & (u[l] <= s.bx1) & (sg >= 0.0) & (a >= ALPHA_MIN);
-        alpha[l] = if valid { a } else { 0.0 };
-        e[l] = ee;
+pub(crate) fn win_xy<S: Simd>(s: &SplatRec, ox: usize, w: &Win) -> WinXy<S::V> {
+    // Integer-valued, so exact however it is formed.
+    let iota = S::load(&[0.0, 1.0, 2.0, 3.0, 0.0, 1.0, 2.0, 3.0]);
+    let u = S::add(S::halves((ox + w.ca) as f32, (ox + w.cb) as f32), iota);
+    WinXy {
+        u,
+        dx: S::sub(u, S::splat(s.px)),
+        dy: S::halves(w.ya as f32 - s.py, w.yb as f32 - s.py),
     }
 }
 
-/// Bit `l` set where lane mask `m[l]` (0 or `u32::MAX`) is set.
+/// α of one splat for the pixels of a window, and `exp(−σ)`: α is 0 where
+/// the pixel is skipped (outside the pixel box, σ < 0, α < 1/255). Forward
+/// and backward both call this, so they make bit-identical decisions.
 #[inline(always)]
-pub(crate) fn lane_bits(m: &[u32; LANES]) -> u32 {
-    let mut bits = 0u32;
-    for (l, &b) in m.iter().enumerate() {
-        bits |= (b & 1) << l;
-    }
-    bits
-}
-
-/// The `LANES` values of window halves at `qa` and `qb` of a padded array.
-#[inline(always)]
-pub(crate) fn load_win(a: &[f32], (qa, qb): (usize, usize)) -> [f32; LANES] {
-    let mut v = [0.0f32; LANES];
-    v[..HALF].copy_from_slice(&a[qa..qa + HALF]);
-    v[HALF..].copy_from_slice(&a[qb..qb + HALF]);
-    v
-}
-
-/// Writes back what [`load_win`] read.
-#[inline(always)]
-pub(crate) fn store_win(a: &mut [f32], (qa, qb): (usize, usize), v: &[f32; LANES]) {
-    a[qa..qa + HALF].copy_from_slice(&v[..HALF]);
-    a[qb..qb + HALF].copy_from_slice(&v[HALF..]);
+pub(crate) fn alpha_win<S: Simd>(s: &SplatRec, p: &WinXy<S::V>) -> (S::V, S::V) {
+    let c = S::splat;
+    let (dx, dy) = (p.dx, p.dy);
+    // σ = ½(Qa dx² + Qc dy²) + Qb dx dy
+    let quad = S::add(
+        S::mul(S::mul(c(s.qa), dx), dx),
+        S::mul(S::mul(c(s.qc), dy), dy),
+    );
+    let sg = S::add(S::mul(c(0.5), quad), S::mul(S::mul(c(s.qb), dx), dy));
+    let e = exp_neg::<S>(sg);
+    let a = S::min(S::mul(c(s.o), e), c(ALPHA_MAX));
+    let in_box = S::and(S::ge(p.u, c(s.bx0)), S::le(p.u, c(s.bx1)));
+    let valid = S::and(in_box, S::and(S::ge(sg, c(0.0)), S::ge(a, c(ALPHA_MIN))));
+    (S::and(valid, a), e)
 }
 
 #[cfg(test)]
 mod tests {
     use super::super::bin::TILE_PIXELS;
+    use super::super::simd::Portable;
     use super::*;
 
     /// The windows of a splat cover every pixel its exact α test keeps
@@ -431,9 +398,7 @@ mod tests {
                     (back.ca, back.ya, back.cb, back.yb),
                     (w.ca, w.ya, w.cb, w.yb)
                 );
-                let (u, dx, dy) = win_xy(&sp, ox, w);
-                let (mut a, mut e) = ([0.0; LANES], [0.0; LANES]);
-                alpha_win(&sp, &u, &dx, &dy, &mut a, &mut e);
+                let (a, _) = alpha_win::<Portable>(&sp, &win_xy::<Portable>(&sp, ox, w));
                 for (l, &al) in a.iter().enumerate() {
                     let col = if l < HALF { w.ca + l } else { w.cb + l - HALF };
                     if col < TILE {
@@ -449,9 +414,7 @@ mod tests {
                     assert!(cover[p] <= 1, "pixel covered twice");
                     // Single-pixel α from a window that starts at the pixel.
                     let w = Win::row(x, oy + y);
-                    let (u, dx, dy) = win_xy(&sp, ox, &w);
-                    let (mut a, mut e) = ([0.0; LANES], [0.0; LANES]);
-                    alpha_win(&sp, &u, &dx, &dy, &mut a, &mut e);
+                    let (a, _) = alpha_win::<Portable>(&sp, &win_xy::<Portable>(&sp, ox, &w));
                     if a[0] > 0.0 {
                         kept += 1;
                         assert_eq!(cover[p], 1, "kept pixel ({x}, {y}) not covered");
@@ -471,11 +434,11 @@ mod tests {
         let mut worst = 0.0f64;
         for i in 0..=300_000 {
             let s = i as f32 * 1e-4;
-            let a = exp_neg(s) as f64;
+            let a = exp_neg::<Portable>([s; LANES])[0] as f64;
             let b = (-(s as f64)).exp();
             worst = worst.max(((a - b) / b).abs());
         }
         assert!(worst < 5e-7, "relative error {worst}");
-        assert_eq!(exp_neg(0.0), 1.0);
+        assert_eq!(exp_neg::<Portable>([0.0; LANES]), [1.0; LANES]);
     }
 }
