@@ -210,17 +210,23 @@ fn breakdown(cs: &[Case]) {
     for cs in cs {
         let mut rows = Vec::new();
         let cpu0 = cpu_seconds();
-        let flt0 = minor_faults();
+        // Page faults of each run's render + backward (the first run's
+        // include the one-off growth of the reused buffers).
         let wall0 = std::time::Instant::now();
         for _ in 0..reps {
+            let f0 = minor_faults();
+            let mut faults = 0;
             let t = std::time::Instant::now();
             let (out, saved) = render(&cs.map, &cs.k, &Pose::IDENTITY, &cs.req).unwrap();
             let fwd = t.elapsed().as_secs_f64();
+            faults += minor_faults() - f0;
             let g = upstream(&out);
+            let f0 = minor_faults();
             let t = std::time::Instant::now();
             let (_, bt) =
                 render_backward_timed(&cs.map, &cs.k, &Pose::IDENTITY, &saved, &g, PARAMS).unwrap();
             let bwd = t.elapsed().as_secs_f64();
+            faults += minor_faults() - f0;
             let ft = saved.timings();
             rows.push((
                 fwd,
@@ -230,10 +236,10 @@ fn breakdown(cs: &[Case]) {
                 saved.blends(),
                 saved.instances(),
                 saved.visible(),
+                faults,
             ));
         }
         let cpu = (cpu_seconds() - cpu0) / reps as f64;
-        let faults = (minor_faults() - flt0) / reps as u64;
         let wall = wall0.elapsed().as_secs_f64() / reps as f64;
         rows.sort_by(|a, b| (a.0 + a.1).partial_cmp(&(b.0 + b.1)).unwrap());
         let (f0, b0, ft0, bt0, ..) = rows[0];
@@ -250,12 +256,12 @@ fn breakdown(cs: &[Case]) {
             bt0.project * 1e3,
             (f0 + b0) * 1e3
         );
-        let (fwd, bwd, ft, bt, blends, inst, vis) = rows[reps / 2];
+        let (fwd, bwd, ft, bt, blends, inst, vis, faults) = rows[reps / 2];
         eprintln!(
             "{}: {} Gaussians, {vis} visible, {inst} tile instances, {blends} blends | forward {:.1} ms \
              (project {:.1}, bin+pack {:.1}, raster {:.1}) = {:.0} M blends/s | backward {:.1} ms \
              (tiles {:.1}, reduce+project {:.1}) | total {:.1} ms | mean per fwd+bwd: wall {:.1} ms, \
-             CPU {:.1} ms, {faults} page faults",
+             CPU {:.1} ms | {faults} page faults in the median fwd+bwd",
             cs.name,
             cs.map.len(),
             fwd * 1e3,

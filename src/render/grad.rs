@@ -242,7 +242,7 @@ pub(crate) fn backward(
 
 /// [`MapGrads::zeros_like`], zero-filled in parallel (tens of MB).
 fn par_zeros_like(map: &GaussianMap) -> MapGrads {
-    let z = |v: &Vec<f32>| super::pool::par_zeroed(v.len());
+    let z = |v: &Vec<f32>| super::pool::take_zeroed(v.len());
     MapGrads {
         means: z(&map.means),
         log_scales: z(&map.log_scales),

@@ -11,7 +11,7 @@ mod bin;
 pub mod camera_file;
 mod forward;
 mod grad;
-mod pool;
+pub(crate) mod pool;
 mod project;
 mod raster;
 mod reduce;
@@ -188,9 +188,10 @@ pub struct Saved {
 
 impl Drop for Saved {
     fn drop(&mut self) {
-        // The two big buffers go back for the next frame's forward.
+        // The big float buffers go back for the next frame's forward.
         pool::give(std::mem::take(&mut self.records));
         pool::give(std::mem::take(&mut self.feats));
+        pool::give(std::mem::take(&mut self.final_t));
     }
 }
 

@@ -1,14 +1,21 @@
 //! Recycling of the large per-frame float buffers (packed records, feature
-//! rows, per-splat sums). A fresh buffer of tens of MB costs more in page
-//! faults than the work written into it, and SLAM renders frame after frame
-//! of the same size. Every buffer is zero-filled or fully overwritten before
-//! use, so reuse never changes a result.
+//! rows, rendered images, gradients). A fresh buffer of tens of MB costs
+//! more in page faults than the work written into it (about 1.5 µs per
+//! 4 KiB page on the reference VM), and SLAM renders frame after frame of
+//! the same size. Large [`crate::img::Image`]s and [`crate::map::MapGrads`]
+//! hand their buffers back here when dropped. Every buffer is zero-filled or
+//! fully overwritten before use, so reuse never changes a result. The pool
+//! is bounded ([`KEEP`] buffers, [`KEEP_BYTES`] in all).
 
 use rayon::prelude::*;
 use std::sync::Mutex;
 
-/// Buffers kept at most (a forward keeps two alive in its `Saved`).
-const KEEP: usize = 6;
+/// Buffers kept at most: a forward + backward at C = 16 cycles about 16
+/// (records, features, five images, final T, six gradient groups, upstream
+/// images).
+const KEEP: usize = 24;
+/// Bytes kept at most.
+const KEEP_BYTES: usize = 256 << 20;
 /// Smaller buffers are left to the allocator.
 const MIN_LEN: usize = 1 << 16;
 
@@ -18,7 +25,24 @@ static POOL: Mutex<Vec<Vec<f32>>> = Mutex::new(Vec::new());
 /// for callers that overwrite every element: skips the zero fill.
 pub(crate) fn take_for_overwrite(len: usize) -> Vec<f32> {
     let mut v = recycled(len);
+    if v.capacity() < len {
+        // Fresh pages: fault them in on every core.
+        return par_zeroed(len);
+    }
     v.truncate(len);
+    v.resize(len, 0.0);
+    v
+}
+
+/// A vector of `len` zeros, recycled when the pool has one that fits,
+/// zero-filled in parallel over fixed chunks.
+pub(crate) fn take_zeroed(len: usize) -> Vec<f32> {
+    let mut v = recycled(len);
+    if v.capacity() < len {
+        return par_zeroed(len);
+    }
+    v.truncate(len);
+    v.par_chunks_mut(1 << 15).for_each(|c| c.fill(0.0));
     v.resize(len, 0.0);
     v
 }
@@ -53,20 +77,23 @@ fn recycled(len: usize) -> Vec<f32> {
     }
 }
 
-/// Hands `v` back for reuse (dropped when the pool is full and `v` is not
-/// bigger than what it holds).
+/// Hands `v` back for reuse. When the pool is full (by count or bytes) it
+/// replaces the smallest kept buffer if `v` is bigger and fits the byte
+/// bound; otherwise `v` is dropped.
 pub(crate) fn give(v: Vec<f32>) {
     if v.capacity() < MIN_LEN {
         return;
     }
+    let bytes = |b: &Vec<f32>| b.capacity() * std::mem::size_of::<f32>();
     let mut p = POOL.lock().unwrap_or_else(|e| e.into_inner());
-    if p.len() < KEEP {
+    let held: usize = p.iter().map(bytes).sum();
+    if p.len() < KEEP && held + bytes(&v) <= KEEP_BYTES {
         p.push(v);
     } else if let Some((i, _)) = p
         .iter()
         .enumerate()
         .min_by_key(|(_, b)| b.capacity())
-        .filter(|(_, b)| b.capacity() < v.capacity())
+        .filter(|(_, b)| b.capacity() < v.capacity() && held - bytes(b) + bytes(&v) <= KEEP_BYTES)
     {
         p[i] = v;
     }
@@ -83,6 +110,12 @@ mod tests {
         v.iter_mut().for_each(|x| *x = 7.0);
         give(v);
         assert_eq!(take_for_overwrite(MIN_LEN + 9).len(), MIN_LEN + 9);
+        let mut v = take_for_overwrite(MIN_LEN + 5);
+        v.iter_mut().for_each(|x| *x = 7.0);
+        give(v);
+        let z = take_zeroed(MIN_LEN + 3);
+        assert_eq!(z.len(), MIN_LEN + 3);
+        assert!(z.iter().all(|&x| x == 0.0));
         for n in [0, 5, (1 << 15) + 3, 1 << 17] {
             let z = par_zeroed::<u32>(n);
             assert_eq!(z.len(), n);

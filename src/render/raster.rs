@@ -58,11 +58,10 @@ pub(crate) fn rasterize(
     w: usize,
     h: usize,
 ) -> (RenderOutput, Vec<f32>, Vec<u32>, u64, Vec<TileWins>) {
-    // Every pixel of these is written by its tile below; the parallel zero
-    // fill only keeps it off one core.
+    // Every pixel of these is written by its tile below.
     let mk = |off: Option<usize>, k: usize| {
         off.map(|o| {
-            let data = pool::par_zeroed(w * h * k);
+            let data = pool::take_for_overwrite(w * h * k);
             (
                 o,
                 Image {
@@ -81,7 +80,7 @@ pub(crate) fn rasterize(
         mk(layout.silhouette, 1),
         mk(layout.semantics, layout.num_classes),
     ];
-    let mut final_t = pool::par_zeroed::<f32>(w * h);
+    let mut final_t = pool::take_for_overwrite(w * h);
     let mut last = pool::par_zeroed::<u32>(w * h);
     let (tiles_x, tiles_y) = (bins.tiles_x, bins.tiles_y);
     let tasks_x = tiles_x.div_ceil(TASK_TILES);
@@ -250,5 +249,98 @@ mod tests {
         assert_eq!(saved1.blends, blends);
         assert!(blends > 1000);
         assert_eq!(saved.last, saved1.last);
+    }
+
+    /// Buffers recycled through the pool (here: NaN-filled ones of every
+    /// size a render and backward ask for) never show in the results: each
+    /// is fully overwritten or zero-filled. Sizes are above the pool's
+    /// minimum so they really are recycled.
+    #[test]
+    fn recycled_buffers_never_leak_into_results() {
+        use crate::render::{GradRequest, ImageGrads, render_backward};
+        let (w, h) = (320usize, 240usize);
+        let k = Intrinsics::new(250.0, 250.0, 159.5, 119.5, w, h).unwrap();
+        let mut m = GaussianMap::new(ScaleKind::Isotropic, 3);
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut rnd = || rng.random::<f32>();
+        // 70k Gaussians: even the one-float-per-Gaussian groups are pooled.
+        for _ in 0..70_000 {
+            let z = 1.0 + 3.0 * rnd();
+            let (x, y) = ((rnd() - 0.5) * 1.3 * z, (rnd() - 0.5) * z);
+            m.push(
+                [x, y, z],
+                &[-5.0 + rnd()],
+                [1.0, 0.0, 0.0, 0.0],
+                2.0 * rnd() - 1.0,
+                [rnd(), rnd(), rnd()],
+                &[rnd(), -rnd(), rnd()],
+                0,
+            )
+            .unwrap();
+        }
+        let want = GradRequest {
+            params: true,
+            pose: true,
+        };
+        let run = || {
+            let (out, saved) = render(&m, &k, &Pose::IDENTITY, &RenderRequest::ALL).unwrap();
+            let up = |o: &Option<crate::img::Image>| {
+                o.as_ref().map(|im| {
+                    let mut g = im.clone();
+                    for (i, v) in g.data.iter_mut().enumerate() {
+                        *v = ((i % 11) as f32 - 5.0) * 0.02;
+                    }
+                    g
+                })
+            };
+            let g = ImageGrads {
+                color: up(&out.color),
+                depth: up(&out.depth),
+                depth2: up(&out.depth2),
+                silhouette: up(&out.silhouette),
+                semantics: up(&out.semantics),
+            };
+            let gr = render_backward(&m, &k, &Pose::IDENTITY, &saved, &g, want).unwrap();
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let imgs = [
+                &out.color,
+                &out.depth,
+                &out.depth2,
+                &out.silhouette,
+                &out.semantics,
+            ];
+            let mut all: Vec<Vec<u32>> = imgs
+                .iter()
+                .map(|i| bits(&i.as_ref().unwrap().data))
+                .collect();
+            all.push(bits(&saved.final_t));
+            let p = gr.params.as_ref().unwrap();
+            for v in [
+                &p.means,
+                &p.log_scales,
+                &p.quats,
+                &p.opacity_logits,
+                &p.colors,
+                &p.semantics,
+            ] {
+                all.push(bits(v));
+            }
+            let sizes = [saved.records.len(), saved.feats.len()];
+            (all, gr.pose.unwrap().map(f64::to_bits), sizes)
+        };
+        let (first, pose, [nrec, nfeat]) = run();
+        let mut sizes: Vec<usize> = first.iter().map(|v| v.len()).collect();
+        sizes.extend([nrec, nfeat]);
+        assert!(sizes.iter().all(|&n| n >= 1 << 16), "{sizes:?}");
+        assert!(first[0].iter().any(|&b| b != 0), "nothing rendered");
+        for _ in 0..2 {
+            for &n in &sizes {
+                pool::give(vec![f32::NAN; n]);
+            }
+            let (again, pose2, _) = run();
+            assert_eq!(first, again);
+            assert_eq!(pose, pose2);
+        }
     }
 }
