@@ -389,7 +389,16 @@ mod tests {
             };
             let span = Span::new(&sp, ox);
             let mut wins = [Win::row(0, 0); MAX_WINS];
-            let nw = windows(&span, &sp, ox, oy, oy, oy + TILE - 1, &mut wins);
+            // Every other splat: a random band of rows (as a bbox clipped
+            // to the tile gives).
+            let (r0, r1) = if rnd() < 0.5 {
+                (0, TILE - 1)
+            } else {
+                let r0 = ((rnd() * TILE as f32) as usize).min(TILE - 1);
+                let r1 = r0 + ((rnd() * (TILE - r0) as f32) as usize).min(TILE - 1 - r0);
+                (r0, r1)
+            };
+            let nw = windows(&span, &sp, ox, oy, oy + r0, oy + r1, &mut wins);
             let mut cover = [0u32; TILE_PIXELS];
             let mut lane_alpha = [0.0f32; TILE_PIXELS];
             for w in &wins[..nw] {
@@ -412,6 +421,10 @@ mod tests {
                 for x in 0..TILE {
                     let p = y * TILE + x;
                     assert!(cover[p] <= 1, "pixel covered twice");
+                    if y < r0 || y > r1 {
+                        assert_eq!(cover[p], 0, "row outside the band covered");
+                        continue;
+                    }
                     // Single-pixel α from a window that starts at the pixel.
                     let w = Win::row(x, oy + y);
                     let (a, _) = alpha_win::<Portable>(&sp, &win_xy::<Portable>(&sp, ox, &w));
