@@ -13,7 +13,9 @@ use super::forward::{
     FEAT_BLOCK, PREFETCH_AHEAD, PREFETCH_RECORDS, R_STRIDE, TileWins, prefetch, rec_row,
 };
 use super::simd::{self, Simd};
-use super::window::{ALPHA_MAX, HALF, PADDED_PIXELS, ROW, SplatRec, Win, alpha_win, win_xy};
+use super::window::{
+    ALPHA_MAX, HALF, MAX_WINS, PADDED_PIXELS, ROW, SplatRec, Win, alpha_win, win_xy,
+};
 
 /// Gradient record of one splat instance: ∂L/∂(px, py, Qa, Qb, Qc, o), then
 /// ∂L/∂feature for each active channel.
@@ -84,6 +86,38 @@ impl<V: Copy> Blocks<V> for Vec<V> {
     }
 }
 
+/// What the passes of [`tile_kernel`] keep per window of a splat.
+#[derive(Clone, Copy)]
+struct WinState<V> {
+    win: Win,
+    /// Lane mask of the active pixels.
+    on: V,
+    mask: u32,
+    alpha: V,
+    e: V,
+    /// 1 / (1 − α), T before the splat, the blend weight, G·f.
+    inv: V,
+    tk: V,
+    w: V,
+    gf: V,
+}
+
+impl<V: Copy> WinState<V> {
+    fn new(z: V) -> Self {
+        Self {
+            win: Win::row(0, 0),
+            on: z,
+            mask: 0,
+            alpha: z,
+            e: z,
+            inv: z,
+            tk: z,
+            w: z,
+            gf: z,
+        }
+    }
+}
+
 #[inline(always)]
 fn backward_tile_impl<S: Simd>(inp: &TileIn, out: &mut [f32]) {
     // Same code for every block count; only the scratch type differs.
@@ -127,6 +161,7 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
     let mut fa = B::filled(nb, S::zero());
     let mut dfeat = B::filled(nb, S::zero());
     let c = S::splat;
+    let mut st = [WinState::<S::V>::new(S::zero()); MAX_WINS];
     for k in (0..kmax).rev() {
         let o_rec = &mut out[k * gstride..(k + 1) * gstride];
         // The forward's windows of this splat (none: nothing to do).
@@ -163,39 +198,54 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
         let (qav, qbv, qcv, ov) = (c(qa), c(qb), c(qc), c(o));
         let mut d = [S::zero(); 6];
         dfeat.as_mut().iter_mut().for_each(|v| *v = S::zero());
-        let mut touched = false;
+        // Three branch-free passes over the splat's windows (disjoint
+        // pixels, so the order of the per-pixel updates changes nothing,
+        // and the sums below run in window order as before): α and T, then
+        // the channel loops (data-dependent exits), then the ∂L/∂α terms.
+        // Kept apart so the out-of-order core overlaps the windows' long
+        // exp chains instead of restarting them after each mispredicted
+        // loop exit. Windows none of whose pixels blended this splat or a
+        // later one are dropped first (nothing to do there).
+        let mut nw = 0;
         for &packed in wins {
             let win = Win::unpack(packed, oy);
             let (q0, q1) = win.q(oy);
-            let lr = S::load2(&lastf, q0, q1);
-            // No pixel of the window blended this splat or a later one:
-            // nothing to do, skip the α evaluation.
-            let later = S::le(kk, lr);
-            if S::movemask(later) == 0 {
-                continue;
-            }
+            let later = S::le(kk, S::load2(&lastf, q0, q1));
+            st[nw].win = win;
+            st[nw].on = later;
+            nw += (S::movemask(later) != 0) as usize;
+        }
+        let mut any = 0u32;
+        for ws in &mut st[..nw] {
+            let win = ws.win;
+            let (q0, q1) = win.q(oy);
             let xy = win_xy::<S>(&sp, ox, &win);
             let (alpha, e) = alpha_win::<S>(&sp, &xy);
             // Active: blended in the forward (valid and not after the last).
-            let on = S::and(S::gt(alpha, zero), later);
+            let on = S::and(S::gt(alpha, zero), ws.on);
             let alpha = S::and(alpha, on);
-            let mut mask = S::movemask(on);
-            if mask == 0 {
-                continue;
-            }
-            touched = true;
             let tr = S::load2(&t, q0, q1);
-            let gsr = S::load2(&gs, q0, q1);
             // One division per lane: T before this splat and 1/(1 − α) for
             // the ∂L/∂α term below.
             let inv = S::div(one, S::sub(one, alpha));
             let tk = S::mul(tr, inv);
+            S::store2(&mut t, q0, q1, S::select(on, tk, tr));
             let w = S::and(S::mul(alpha, tk), on);
-            let wrow = S::store(w);
+            ws.mask = S::movemask(on);
+            any |= ws.mask;
+            (ws.on, ws.alpha, ws.e, ws.inv, ws.tk, ws.w) = (on, alpha, e, inv, tk, w);
+        }
+        if any == 0 {
+            o_rec.iter_mut().for_each(|v| *v = 0.0);
+            continue;
+        }
+        for ws in &mut st[..nw] {
             // Per active pixel, one pass over its contiguous channels:
             // G·f for ∂L/∂α and w·G for ∂L/∂f (inactive lanes keep gf = 0).
+            let mut mask = ws.mask;
+            let wrow = S::store(ws.w);
             let mut gf = S::zero();
-            let base = win.pixel_bases(oy);
+            let base = ws.win.pixel_bases(oy);
             while mask != 0 {
                 let l = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
@@ -213,12 +263,18 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
                 }
                 gf = S::with_hsum(gf, l, s8);
             }
+            ws.gf = gf;
+        }
+        for ws in &st[..nw] {
+            let (q0, q1) = ws.win.q(oy);
+            let xy = win_xy::<S>(&sp, ox, &ws.win);
             let (dx, dy) = (xy.dx, xy.dy);
-            let da = S::sub(S::mul(tk, gf), S::mul(gsr, inv));
+            let (alpha, e, gf) = (ws.alpha, ws.e, ws.gf);
+            let gsr = S::load2(&gs, q0, q1);
+            let da = S::sub(S::mul(ws.tk, gf), S::mul(gsr, ws.inv));
             // No gradient through the 0.99 clamp.
-            let live = S::and(on, S::lt(S::mul(ov, e), c(ALPHA_MAX)));
-            S::store2(&mut t, q0, q1, S::select(on, tk, tr));
-            S::store2(&mut gs, q0, q1, S::add(gsr, S::mul(w, gf)));
+            let live = S::and(ws.on, S::lt(S::mul(ov, e), c(ALPHA_MAX)));
+            S::store2(&mut gs, q0, q1, S::add(gsr, S::mul(ws.w, gf)));
             let da = S::and(live, da);
             let ds = S::mul(S::neg(alpha), da);
             let nds = S::neg(ds);
@@ -229,10 +285,6 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
             d[3] = S::add(d[3], S::mul(S::mul(ds, dx), dy));
             d[4] = S::add(d[4], S::mul(S::mul(half_ds, dy), dy));
             d[5] = S::add(d[5], S::mul(e, da));
-        }
-        if !touched {
-            o_rec.iter_mut().for_each(|v| *v = 0.0);
-            continue;
         }
         for (q, dq) in d.iter().enumerate() {
             o_rec[q] = S::store(*dq).iter().sum();

@@ -11,7 +11,8 @@ use super::bin::{TILE, TILE_PIXELS};
 use super::simd::Level;
 use super::simd::{self, Simd};
 use super::window::{
-    HALF, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, T_MIN, Win, alpha_win, win_xy, windows,
+    HALF, LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, T_MIN, Win, alpha_win, win_xy,
+    windows,
 };
 
 /// Record layout of a packed splat instance (f32 each).
@@ -226,6 +227,9 @@ fn tile_kernel<S: Simd, const NB: usize>(
     }
     let mut blends = 0u64;
     let mut wins = [Win::row(0, 0); MAX_WINS];
+    // Per window of the current splat: weights and blended-lane bits.
+    let mut wv = [[0.0f32; LANES]; MAX_WINS];
+    let mut bm = [0u32; MAX_WINS];
     let nrec = records.len() / R_STRIDE;
     for k in 0..nrec {
         // Every 16 splats: stop early once every pixel has finished.
@@ -262,7 +266,12 @@ fn tile_kernel<S: Simd, const NB: usize>(
         out.wins.wins.extend(wins[..nw].iter().map(|w| w.pack(oy)));
         out.wins.end.push(out.wins.wins.len() as u32);
         let (one, tmin, zero, kk) = (S::splat(1.0), S::splat(T_MIN), S::zero(), S::splat(kk));
-        for win in &wins[..nw] {
+        // Two passes over the splat's windows (disjoint pixels, so the
+        // order of the updates changes nothing): first α and T of every
+        // window, a branch-free loop in which the out-of-order core
+        // overlaps the windows' long exp chains; then the blends, whose
+        // data-dependent loop exits would otherwise cut that overlap.
+        for (j, win) in wins[..nw].iter().enumerate() {
             let (alpha, _) = alpha_win::<S>(&sp, &win_xy::<S>(&sp, ox, win));
             let (qa, qb) = win.q(oy);
             let tt = S::load2(&t, qa, qb);
@@ -275,14 +284,18 @@ fn tile_kernel<S: Simd, const NB: usize>(
             let hit = S::gt(w, zero);
             let stop = S::andnot(keep, hit);
             let blend = S::and(hit, keep);
-            let wrow = S::store(S::and(w, keep));
+            wv[j] = S::store(S::and(w, keep));
             S::store2(&mut t, qa, qb, S::and(nt, keep));
             let sr = S::load2(&t_stop, qa, qb);
             S::store2(&mut t_stop, qa, qb, S::select(stop, tt, sr));
             let lr = S::load2(&last, qa, qb);
             S::store2(&mut last, qa, qb, S::select(blend, kk, lr));
-            let mut mask = S::movemask(blend);
+            bm[j] = S::movemask(blend);
+        }
+        for (j, win) in wins[..nw].iter().enumerate() {
+            let mut mask = bm[j];
             blends += mask.count_ones() as u64;
+            let wrow = &wv[j];
             // Per blended pixel, its channels are contiguous: a few full
             // vectors per blend instead of one mostly idle lane vector per
             // channel (splats are small, so most lanes of a window are off).
