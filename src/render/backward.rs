@@ -163,6 +163,12 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
     let c = S::splat;
     let mut st = [WinState::<S::V>::new(S::zero()); MAX_WINS];
     for k in (0..kmax).rev() {
+        // The records go to a buffer of tens of MB that is not in cache:
+        // fetch an earlier splat's record ahead so the stores do not wait.
+        if k >= PREFETCH_RECORDS {
+            let a = (k - PREFETCH_RECORDS) * gstride;
+            prefetch(&out[a..a + gstride]);
+        }
         let o_rec = &mut out[k * gstride..(k + 1) * gstride];
         // The forward's windows of this splat (none: nothing to do).
         let wins = inp.wins.of(k);
