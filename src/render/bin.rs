@@ -47,14 +47,33 @@ const CHUNK: usize = 8192;
 /// The total depth order as sorted keys `(bits of z) << 32 | position`:
 /// z ≥ NEAR > 0, so the IEEE bit pattern orders like the value, and
 /// `splats` is in Gaussian-index order, so its position breaks ties by index.
+/// An LSD radix sort on the z bits (three stable passes of 11 bits): the
+/// keys start in position order, so ties stay in it, and the result is the
+/// same sorted list a comparison sort of the unique keys gives.
 fn depth_keys(splats: &[Splat]) -> Vec<u64> {
     let mut keys: Vec<u64> = splats
         .par_iter()
         .enumerate()
         .map(|(k, s)| ((s.z.to_bits() as u64) << 32) | k as u64)
         .collect();
-    // Keys are unique, so an unstable sort is deterministic.
-    keys.par_sort_unstable();
+    let mut tmp = vec![0u64; keys.len()];
+    for shift in [32u32, 43, 54] {
+        let digit = |k: u64| ((k >> shift) & 0x7ff) as usize;
+        let mut count = vec![0usize; 2048];
+        for &k in &keys {
+            count[digit(k)] += 1;
+        }
+        let mut sum = 0;
+        for c in count.iter_mut() {
+            (*c, sum) = (sum, sum + *c);
+        }
+        for &k in &keys {
+            let d = digit(k);
+            tmp[count[d]] = k;
+            count[d] += 1;
+        }
+        std::mem::swap(&mut keys, &mut tmp);
+    }
     keys
 }
 
@@ -194,7 +213,11 @@ mod tests {
         let tiles_x = width.div_ceil(TILE);
         let tiles_y = height.div_ceil(TILE);
         let ntiles = tiles_x * tiles_y;
-        let keys = depth_keys(splats);
+        // A comparison sort of the unique keys (checks the radix sort too).
+        let mut keys: Vec<u64> = (splats.iter().enumerate())
+            .map(|(k, s)| ((s.z.to_bits() as u64) << 32) | k as u64)
+            .collect();
+        keys.sort_unstable();
         let order: Vec<u32> = keys.par_iter().map(|k| (k & 0xffff_ffff) as u32).collect();
         let mut counts = vec![0usize; ntiles + 1];
         let mut splat_offsets = Vec::with_capacity(order.len() + 1);
@@ -271,7 +294,9 @@ mod tests {
                     let (x0, y0) = (next(w as u32), next(h as u32));
                     let x1 = (x0 + next(40)).min(w as u32 - 1);
                     let y1 = (y0 + next(40)).min(h as u32 - 1);
-                    splat(0.5 + next(300) as f32 * 0.01, [x0, x1, y0, y1])
+                    // Depths over 12 octaves, so every radix digit varies.
+                    let z = (0.5 + next(300) as f32 * 0.01) * (1u32 << next(12)) as f32;
+                    splat(z, [x0, x1, y0, y1])
                 })
                 .collect();
             let a = bin(&splats, w, h);

@@ -130,7 +130,13 @@ pub(crate) fn rasterize(
                     to,
                 );
                 blends += to.blends;
-                wins.push(to.wins.clone());
+                // Hand the tile's windows over without copying them; the
+                // next tile starts from a buffer of the same capacity.
+                let (nw, ne) = (to.wins.wins.capacity(), to.wins.end.capacity());
+                wins.push(TileWins {
+                    wins: std::mem::replace(&mut to.wins.wins, Vec::with_capacity(nw)),
+                    end: std::mem::replace(&mut to.wins.end, Vec::with_capacity(ne)),
+                });
                 let lx = (tx - task.tx0) * TILE;
                 let nx = TILE.min(w - ox);
                 for ly in 0..ny {
