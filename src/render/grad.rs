@@ -210,7 +210,7 @@ pub(crate) fn backward(
     }
     let t1 = Instant::now();
     let mut result = Gradients {
-        params: want.params.then(|| par_zeros_like(map)),
+        params: want.params.then(|| uninit_like(map)),
         pose: want.pose.then_some([0.0; 6]),
     };
     let pose = reduce::reduce(
@@ -240,9 +240,10 @@ pub(crate) fn backward(
     ))
 }
 
-/// [`MapGrads::zeros_like`], zero-filled in parallel (tens of MB).
-fn par_zeros_like(map: &GaussianMap) -> MapGrads {
-    let z = |v: &Vec<f32>| super::pool::take_zeroed(v.len());
+/// Gradient arrays shaped like `map` with unspecified contents (tens of
+/// MB, from the pool): [`reduce::reduce`] writes every entry.
+fn uninit_like(map: &GaussianMap) -> MapGrads {
+    let z = |v: &Vec<f32>| super::pool::take_for_overwrite(v.len());
     MapGrads {
         means: z(&map.means),
         log_scales: z(&map.log_scales),

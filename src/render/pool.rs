@@ -34,19 +34,6 @@ pub(crate) fn take_for_overwrite(len: usize) -> Vec<f32> {
     v
 }
 
-/// A vector of `len` zeros, recycled when the pool has one that fits,
-/// zero-filled in parallel over fixed chunks.
-pub(crate) fn take_zeroed(len: usize) -> Vec<f32> {
-    let mut v = recycled(len);
-    if v.capacity() < len {
-        return par_zeroed(len);
-    }
-    v.truncate(len);
-    v.par_chunks_mut(1 << 15).for_each(|c| c.fill(0.0));
-    v.resize(len, 0.0);
-    v
-}
-
 /// A fresh vector of `len` zeros (`T::default()`), filled in parallel over
 /// fixed-size chunks: for the multi-MB buffers that leave the renderer
 /// (images, gradients), where a serial zero fill (or its page faults) would
@@ -110,12 +97,6 @@ mod tests {
         v.iter_mut().for_each(|x| *x = 7.0);
         give(v);
         assert_eq!(take_for_overwrite(MIN_LEN + 9).len(), MIN_LEN + 9);
-        let mut v = take_for_overwrite(MIN_LEN + 5);
-        v.iter_mut().for_each(|x| *x = 7.0);
-        give(v);
-        let z = take_zeroed(MIN_LEN + 3);
-        assert_eq!(z.len(), MIN_LEN + 3);
-        assert!(z.iter().all(|&x| x == 0.0));
         for n in [0, 5, (1 << 15) + 3, 1 << 17] {
             let z = par_zeroed::<u32>(n);
             assert_eq!(z.len(), n);

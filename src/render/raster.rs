@@ -271,8 +271,9 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let mut rnd = || rng.random::<f32>();
         // 70k Gaussians: even the one-float-per-Gaussian groups are pooled.
-        for _ in 0..70_000 {
-            let z = 1.0 + 3.0 * rnd();
+        for i in 0..70_000 {
+            // Every 50th behind the camera (culled: its gradients are zeros).
+            let z = if i % 50 == 7 { -1.0 } else { 1.0 + 3.0 * rnd() };
             let (x, y) = ((rnd() - 0.5) * 1.3 * z, (rnd() - 0.5) * z);
             m.push(
                 [x, y, z],

@@ -41,6 +41,24 @@ struct Part<'a> {
     sem: &'a mut [f32],
 }
 
+impl Part<'_> {
+    /// Zeros every group's entries of the part's Gaussians `r` (local
+    /// indices), given the floats per Gaussian of means, log-scales,
+    /// quaternions and semantics.
+    fn zero(&mut self, r: std::ops::Range<usize>, (km, ks, kq, c): (usize, usize, usize, usize)) {
+        if r.is_empty() {
+            return;
+        }
+        let (a, b) = (r.start, r.end);
+        self.means[km * a..km * b].fill(0.0);
+        self.scales[ks * a..ks * b].fill(0.0);
+        self.quats[kq * a..kq * b].fill(0.0);
+        self.opac[a..b].fill(0.0);
+        self.colors[3 * a..3 * b].fill(0.0);
+        self.sem[c * a..c * b].fill(0.0);
+    }
+}
+
 /// Splits `v` (`k` floats per Gaussian) into the id ranges starting at `cuts`
 /// (ascending, `cuts[0] = 0`; the last range runs to the end).
 fn split_by_id<'a>(v: &'a mut [f32], k: usize, cuts: &[usize]) -> Vec<&'a mut [f32]> {
@@ -55,20 +73,48 @@ fn split_by_id<'a>(v: &'a mut [f32], k: usize, cuts: &[usize]) -> Vec<&'a mut [f
     out
 }
 
-/// Where an active channel's gradient goes in [`MapGrads`].
-#[derive(Clone, Copy)]
-enum Dst {
-    /// `colors[3 i + k]`.
-    Color(usize),
-    /// `semantics[C i + k]`.
-    Sem(usize),
-    /// Depth channels: through z only.
-    None,
+/// A run of active channels whose gradients go to consecutive entries of
+/// one feature group of [`MapGrads`]: record floats `src..src + len` (after
+/// [`G_FEAT`]) to entries `dst..dst + len` of the Gaussian's colour
+/// (`color = true`) or semantic row.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Seg {
+    color: bool,
+    src: usize,
+    dst: usize,
+    len: usize,
 }
 
-/// Fills `params` (when given; every visible Gaussian's entries are written,
-/// the rest are left as they are) and returns the pose gradient (when
-/// `want_pose`).
+/// The active channels (`feat_idx`, in record order) as runs into the
+/// colour and semantic rows; depth channels go through z only.
+fn segments(l: &Layout, feat_idx: &[usize]) -> Vec<Seg> {
+    let c = l.num_classes;
+    let mut segs: Vec<Seg> = Vec::new();
+    for (src, &fi) in feat_idx.iter().enumerate() {
+        let (color, dst) = match (l.color, l.semantics) {
+            (Some(o), _) if (o..o + 3).contains(&fi) => (true, fi - o),
+            (_, Some(o)) if (o..o + c).contains(&fi) => (false, fi - o),
+            _ => continue,
+        };
+        match segs.last_mut() {
+            Some(g) if g.color == color && g.src + g.len == src && g.dst + g.len == dst => {
+                g.len += 1
+            }
+            _ => segs.push(Seg {
+                color,
+                src,
+                dst,
+                len: 1,
+            }),
+        }
+    }
+    segs
+}
+
+/// Fills `params` (when given) and returns the pose gradient (when
+/// `want_pose`). Every entry of `params` is written (zeros for culled
+/// Gaussians and for channels without an upstream gradient), so it may come
+/// uninitialised from the pool.
 pub(crate) fn reduce(
     inp: &ReduceIn,
     params: Option<&mut MapGrads>,
@@ -89,15 +135,7 @@ pub(crate) fn reduce(
     for (rank, &pos) in bins.order.iter().enumerate() {
         rank_of[pos as usize] = rank as u32;
     }
-    let dst: Vec<Dst> = inp
-        .feat_idx
-        .iter()
-        .map(|&fi| match (l.color, l.semantics) {
-            (Some(o), _) if (o..o + 3).contains(&fi) => Dst::Color(fi - o),
-            (_, Some(o)) if (o..o + c).contains(&fi) => Dst::Sem(fi - o),
-            _ => Dst::None,
-        })
-        .collect();
+    let segs = segments(l, inp.feat_idx);
     let nch = nvis.div_ceil(CHUNK);
     let cuts: Vec<usize> = (0..nch)
         .map(|j| if j == 0 { 0 } else { ids[j * CHUNK] as usize })
@@ -151,26 +189,39 @@ pub(crate) fn reduce(
             let mut sum = vec![0.0f32; gstride];
             let base = cuts[j];
             let end = ((j + 1) * CHUNK).min(nvis);
+            // Next id of this part not yet written.
+            let mut next = 0;
             for pos in j * CHUNK..end {
                 let g = splat_grad(inp, &rank_of, pos, &mut sum);
                 if let Some(p) = part.as_mut() {
                     let i = ids[pos] as usize - base;
+                    // Culled Gaussians between the visible ones: zeros.
+                    p.zero(next..i, (km, ks, kq, c));
+                    next = i + 1;
                     p.means[km * i..km * (i + 1)].copy_from_slice(&g.mean);
                     p.scales[ks * i..ks * (i + 1)].copy_from_slice(&g.log_scale[..ks]);
                     p.quats[kq * i..kq * (i + 1)].copy_from_slice(&g.quat);
                     p.opac[i] = g.opacity_logit;
-                    // Feature gradients of the active channels (the rest stay 0).
-                    for (d, &v) in dst.iter().zip(&sum[G_FEAT..]) {
-                        match *d {
-                            Dst::Color(k) => p.colors[3 * i + k] = v,
-                            Dst::Sem(k) => p.sem[c * i + k] = v,
-                            Dst::None => {}
-                        }
+                    // Feature gradients of the active channels, zeros elsewhere.
+                    let (col, sem) = (
+                        &mut p.colors[3 * i..3 * (i + 1)],
+                        &mut p.sem[c * i..c * (i + 1)],
+                    );
+                    col.fill(0.0);
+                    sem.fill(0.0);
+                    for g in &segs {
+                        let v = &sum[G_FEAT + g.src..G_FEAT + g.src + g.len];
+                        let row = if g.color { &mut *col } else { &mut *sem };
+                        row[g.dst..g.dst + g.len].copy_from_slice(v);
                     }
                 }
                 if want_pose {
                     pose_out[pos - j * CHUNK] = g.pose;
                 }
+            }
+            if let Some(p) = part.as_mut() {
+                let n = p.opac.len();
+                p.zero(next..n, (km, ks, kq, c));
             }
         });
     want_pose.then(|| {
