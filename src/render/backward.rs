@@ -30,9 +30,11 @@ pub(crate) const G_FEAT: usize = 6;
 /// Inputs of one tile's backward.
 pub(crate) struct TileIn<'a> {
     pub records: &'a [f32],
-    /// Per-splat feature rows, `nfp` floats each.
+    /// Per-splat feature rows, `nfp` floats each: `nfeat` features, then
+    /// zeros.
     pub feats: &'a [f32],
     pub nfp: usize,
+    pub nfeat: usize,
     /// Feature index (within a feature row) of each active channel.
     pub active: &'a [usize],
     /// Tile-local upstream gradients of the active channels, pixel-major:
@@ -135,6 +137,10 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
     let nact = inp.active.len();
     let nap = super::forward::padded(nact);
     let gstride = G_FEAT + nact;
+    // Every feature has an upstream gradient, in order (the usual case):
+    // the active features are the feature row itself, zero padding
+    // included, so no per-channel gather.
+    let all_active = nact == inp.nfeat && inp.active.iter().enumerate().all(|(i, &f)| i == f);
     let TileIn {
         records,
         feats,
@@ -191,12 +197,13 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
             prefetch(&feats[r * nfp..(r + 1) * nfp]);
         }
         for (b, fv) in fa.as_mut().iter_mut().enumerate() {
-            let mut f8 = [0.0f32; FEAT_BLOCK];
-            for (j, v) in f8.iter_mut().enumerate() {
-                if let Some(&fi) = active.get(b * FEAT_BLOCK + j) {
-                    *v = feat[fi];
-                }
-            }
+            let f8: [f32; FEAT_BLOCK] = if all_active {
+                feat[b * FEAT_BLOCK..(b + 1) * FEAT_BLOCK]
+                    .try_into()
+                    .unwrap()
+            } else {
+                std::array::from_fn(|j| active.get(b * FEAT_BLOCK + j).map_or(0.0, |&fi| feat[fi]))
+            };
             *fv = S::load(&f8);
         }
         let kk = c((k + 1) as f32);
@@ -319,12 +326,13 @@ mod tests {
         if !std::is_x86_feature_detected!("avx2") {
             return;
         }
-        for nfeat in [5, 22, 44] {
+        for (nfeat, skip) in [(5, 1), (22, 1), (44, 1), (22, usize::MAX)] {
             let (recs, feats, nfp) = test_tile(nfeat);
             let mut fwd = TileOut::default();
             render_tile(&recs, &feats, nfp, 0, 0, 16, 14, &mut fwd);
-            // Every channel active except one, so the gather is exercised.
-            let active: Vec<usize> = (0..nfeat).filter(|&c| c != 1).collect();
+            // Every channel active except one, so the gather is exercised
+            // (or all of them: the feature row is used as it is).
+            let active: Vec<usize> = (0..nfeat).filter(|&c| c != skip).collect();
             let nap = super::super::forward::padded(active.len());
             let g: Vec<f32> = (0..nap * TILE_PIXELS)
                 .map(|i| {
@@ -339,6 +347,7 @@ mod tests {
                 records: &recs,
                 feats: &feats,
                 nfp,
+                nfeat,
                 active: &active,
                 g: &g,
                 t_final: &fwd.t,

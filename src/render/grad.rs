@@ -186,6 +186,7 @@ pub(crate) fn backward(
                     records: &saved.records[a * R_STRIDE..b * R_STRIDE],
                     feats: &saved.feats,
                     nfp: saved.nfp,
+                    nfeat: saved.layout.nfeat,
                     active: &feat_idx,
                     g: &sc.g,
                     t_final: &sc.t_final,
