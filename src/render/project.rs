@@ -120,6 +120,7 @@ fn aniso_parts(map: &GaussianMap, i: usize) -> (Mat3, Vec3, [f32; 4]) {
 
 /// Projection geometry of Gaussian `i`; `None` when culled by the near plane,
 /// a non-positive determinant or non-finite values.
+#[inline(always)]
 pub(crate) fn geometry(map: &GaussianMap, i: usize, cam: &Cam) -> Option<Geom> {
     let xc = camera_point(map, i, cam);
     if !xc.is_finite() || xc.z < NEAR {
@@ -184,7 +185,27 @@ pub(crate) struct Splat {
 }
 
 /// Projects Gaussian `i`; `None` when culled or entirely off-screen.
+///
+/// On x86-64 CPUs with AVX2 the same code runs compiled with AVX2 enabled,
+/// where `ceil`/`floor` are single instructions instead of libm calls
+/// (exact either way, so the same bits; no FMA).
 pub(crate) fn project(map: &GaussianMap, i: usize, cam: &Cam) -> Option<Splat> {
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::level() == super::simd::Level::Avx2 {
+        // SAFETY: `level` only reports what the CPU supports.
+        return unsafe { project_avx2(map, i, cam) };
+    }
+    project_impl(map, i, cam)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn project_avx2(map: &GaussianMap, i: usize, cam: &Cam) -> Option<Splat> {
+    project_impl(map, i, cam)
+}
+
+#[inline(always)]
+fn project_impl(map: &GaussianMap, i: usize, cam: &Cam) -> Option<Splat> {
     let g = geometry(map, i, cam)?;
     let [a, b, c] = g.cov2;
     let px = cam.fx * g.xc.x / g.xc.z + cam.cx;
