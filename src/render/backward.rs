@@ -29,7 +29,10 @@ pub(crate) const G_FEAT: usize = 6;
 
 /// Inputs of one tile's backward.
 pub(crate) struct TileIn<'a> {
+    /// One packed record per splat, and the tile's instances (record
+    /// indices) in depth order.
     pub records: &'a [f32],
+    pub inst: &'a [u32],
     /// Per-splat feature rows, `nfp` floats each: `nfeat` features, then
     /// zeros.
     pub feats: &'a [f32],
@@ -143,6 +146,7 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
     let all_active = nact == inp.nfeat && inp.active.iter().enumerate().all(|(i, &f)| i == f);
     let TileIn {
         records,
+        inst,
         feats,
         nfp,
         active,
@@ -151,6 +155,10 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
         oy,
         ..
     } = *inp;
+    let rec_of = |k: usize| {
+        let r = inst[k] as usize * R_STRIDE;
+        &records[r..r + R_STRIDE]
+    };
     // Padded rows as in the forward; padding has last = 0, so never active.
     let mut t = [0.0f32; PADDED_PIXELS];
     let mut lastf = [0.0f32; PADDED_PIXELS];
@@ -182,18 +190,17 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
             o_rec.iter_mut().for_each(|v| *v = 0.0);
             continue;
         }
-        let rec = &records[k * R_STRIDE..(k + 1) * R_STRIDE];
+        let rec = rec_of(k);
         let sp = SplatRec::read(rec);
         let (qa, qb, qc, o) = (sp.qa, sp.qb, sp.qc, sp.o);
         let row = rec_row(rec);
         let feat = &feats[row * nfp..(row + 1) * nfp];
         // Back to front: fetch the feature row of an earlier splat ahead.
         if k >= PREFETCH_RECORDS {
-            let a = (k - PREFETCH_RECORDS) * R_STRIDE;
-            prefetch(&records[a..a + R_STRIDE]);
+            prefetch(rec_of(k - PREFETCH_RECORDS));
         }
         if k >= PREFETCH_AHEAD {
-            let r = rec_row(&records[(k - PREFETCH_AHEAD) * R_STRIDE..]);
+            let r = rec_row(rec_of(k - PREFETCH_AHEAD));
             prefetch(&feats[r * nfp..(r + 1) * nfp]);
         }
         for (b, fv) in fa.as_mut().iter_mut().enumerate() {
@@ -329,7 +336,8 @@ mod tests {
         for (nfeat, skip) in [(5, 1), (22, 1), (44, 1), (22, usize::MAX)] {
             let (recs, feats, nfp) = test_tile(nfeat);
             let mut fwd = TileOut::default();
-            render_tile(&recs, &feats, nfp, 0, 0, 16, 14, &mut fwd);
+            let inst: Vec<u32> = (0..(recs.len() / R_STRIDE) as u32).collect();
+            render_tile(&recs, &inst, &feats, nfp, 0, 0, 16, 14, &mut fwd);
             // Every channel active except one, so the gather is exercised
             // (or all of them: the feature row is used as it is).
             let active: Vec<usize> = (0..nfeat).filter(|&c| c != skip).collect();
@@ -345,6 +353,7 @@ mod tests {
                 .collect();
             let inp = TileIn {
                 records: &recs,
+                inst: &inst,
                 feats: &feats,
                 nfp,
                 nfeat,

@@ -123,8 +123,9 @@ impl TileWins {
     }
 }
 
-/// Composites one tile. `records` are the tile's packed instances in depth
-/// order ([`R_STRIDE`] floats each); `feats` holds `nfp` (padded) features per
+/// Composites one tile. `records` holds one packed record per splat
+/// ([`R_STRIDE`] floats each) and `inst` the tile's instances in depth order
+/// (record indices); `feats` holds `nfp` (padded) features per
 /// feature row; `(ox, oy)` is the tile's top-left pixel and `(width, height)`
 /// the image size.
 ///
@@ -135,6 +136,7 @@ impl TileWins {
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn render_tile(
     records: &[f32],
+    inst: &[u32],
     feats: &[f32],
     nfp: usize,
     ox: usize,
@@ -146,9 +148,9 @@ pub(crate) fn render_tile(
     #[cfg(target_arch = "x86_64")]
     if super::simd::level() == Level::Avx2 {
         // SAFETY: `level` only reports what the CPU supports.
-        return unsafe { render_tile_avx2(records, feats, nfp, ox, oy, width, height, out) };
+        return unsafe { render_tile_avx2(records, inst, feats, nfp, ox, oy, width, height, out) };
     }
-    render_tile_impl::<simd::Portable>(records, feats, nfp, ox, oy, width, height, out)
+    render_tile_impl::<simd::Portable>(records, inst, feats, nfp, ox, oy, width, height, out)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -156,6 +158,7 @@ pub(crate) fn render_tile(
 #[allow(clippy::too_many_arguments)]
 unsafe fn render_tile_avx2(
     records: &[f32],
+    inst: &[u32],
     feats: &[f32],
     nfp: usize,
     ox: usize,
@@ -164,13 +167,14 @@ unsafe fn render_tile_avx2(
     height: usize,
     out: &mut TileOut,
 ) {
-    render_tile_impl::<simd::Avx>(records, feats, nfp, ox, oy, width, height, out)
+    render_tile_impl::<simd::Avx>(records, inst, feats, nfp, ox, oy, width, height, out)
 }
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn render_tile_impl<S: Simd>(
     records: &[f32],
+    inst: &[u32],
     feats: &[f32],
     nfp: usize,
     ox: usize,
@@ -182,7 +186,7 @@ fn render_tile_impl<S: Simd>(
     // Same code for every block count; a compile-time count lets the
     // per-blend update keep the splat's features in registers, fully
     // unrolled (0 = any count, from `nfp`).
-    let a = (records, feats, nfp, ox, oy, width, height, out);
+    let a = (records, inst, feats, nfp, ox, oy, width, height, out);
     match nfp / FEAT_BLOCK {
         1 => tile_kernel::<S, 1>(a),
         2 => tile_kernel::<S, 2>(a),
@@ -194,6 +198,7 @@ fn render_tile_impl<S: Simd>(
 
 type KernelArgs<'a> = (
     &'a [f32],
+    &'a [u32],
     &'a [f32],
     usize,
     usize,
@@ -205,7 +210,7 @@ type KernelArgs<'a> = (
 
 #[inline(always)]
 fn tile_kernel<S: Simd, const NB: usize>(
-    (records, feats, nfp, ox, oy, width, height, out): KernelArgs,
+    (records, inst, feats, nfp, ox, oy, width, height, out): KernelArgs,
 ) {
     out.wins.wins.clear();
     out.wins.end.clear();
@@ -230,13 +235,17 @@ fn tile_kernel<S: Simd, const NB: usize>(
     // Per window of the current splat: weights and blended-lane bits.
     let mut wv = [[0.0f32; LANES]; MAX_WINS];
     let mut bm = [0u32; MAX_WINS];
-    let nrec = records.len() / R_STRIDE;
+    let nrec = inst.len();
+    let rec_of = |k: usize| {
+        let r = inst[k] as usize * R_STRIDE;
+        &records[r..r + R_STRIDE]
+    };
     for k in 0..nrec {
         // Every 16 splats: stop early once every pixel has finished.
         if k % 16 == 0 && t.iter().all(|&v| v == 0.0) {
             break;
         }
-        let rec = &records[k * R_STRIDE..(k + 1) * R_STRIDE];
+        let rec = rec_of(k);
         let sp = SplatRec::read(rec);
         let y0 = (rec[R_Y0] as usize).max(oy);
         let y1 = (rec[R_Y1] as usize).min(oy + TILE - 1);
@@ -247,12 +256,11 @@ fn tile_kernel<S: Simd, const NB: usize>(
         // a later splat's row now so its cache miss overlaps this splat.
         // Records were just written by other tasks (not in this core's
         // cache), and the feature prefetch reads a later one's row.
-        let ahead = (k + PREFETCH_RECORDS) * R_STRIDE;
-        if let Some(r) = records.get(ahead..ahead + R_STRIDE) {
-            prefetch(r);
+        if k + PREFETCH_RECORDS < nrec {
+            prefetch(rec_of(k + PREFETCH_RECORDS));
         }
         if k + PREFETCH_AHEAD < nrec {
-            let r = rec_row(&records[(k + PREFETCH_AHEAD) * R_STRIDE..]);
+            let r = rec_row(rec_of(k + PREFETCH_AHEAD));
             prefetch(&feats[r * nfp..(r + 1) * nfp]);
         }
         // With a compile-time block count the feature row is held in
@@ -387,10 +395,11 @@ mod tests {
         for nfeat in [5, 22, 40] {
             let (recs, feats, nfp) = test_tile(nfeat);
             let mut a = TileOut::default();
-            render_tile_impl::<simd::Portable>(&recs, &feats, nfp, 0, 0, 16, 14, &mut a);
+            let inst: Vec<u32> = (0..(recs.len() / R_STRIDE) as u32).collect();
+            render_tile_impl::<simd::Portable>(&recs, &inst, &feats, nfp, 0, 0, 16, 14, &mut a);
             let mut b = TileOut::default();
             // SAFETY: AVX2 checked above.
-            unsafe { render_tile_avx2(&recs, &feats, nfp, 0, 0, 16, 14, &mut b) };
+            unsafe { render_tile_avx2(&recs, &inst, &feats, nfp, 0, 0, 16, 14, &mut b) };
             assert_eq!(a.acc, b.acc);
             assert_eq!(a.t, b.t);
             assert_eq!(a.last, b.last);

@@ -5,7 +5,7 @@
 
 use super::backward::{self, G_FEAT, TileIn};
 use super::bin::{TILE, TILE_PIXELS};
-use super::forward::{self, R_STRIDE};
+use super::forward;
 use super::project::Cam;
 use super::reduce;
 use super::{BackwardTimings, GradRequest, Gradients, ImageGrads, Saved};
@@ -183,7 +183,8 @@ pub(crate) fn backward(
             }
             backward::backward_tile(
                 &TileIn {
-                    records: &saved.records[a * R_STRIDE..b * R_STRIDE],
+                    records: &saved.records,
+                    inst: &bins.inst_splat[a..b],
                     feats: &saved.feats,
                     nfp: saved.nfp,
                     nfeat: saved.layout.nfeat,

@@ -172,7 +172,8 @@ pub struct Saved {
     /// Gaussian index of each projected (not culled) splat, ascending.
     pub(crate) ids: Vec<u32>,
     pub(crate) bins: Bins,
-    /// Per-instance records, [`forward::R_STRIDE`] floats each.
+    /// Per-splat records in depth-rank order, [`forward::R_STRIDE`] floats
+    /// each (tile instances index them through `bins.inst_splat`).
     pub(crate) records: Vec<f32>,
     /// Features of each projected splat (same order as `ids`), `nfp` floats each
     /// (layout order, zero padded).
@@ -320,16 +321,17 @@ pub fn render(
     Ok((out, saved))
 }
 
-/// Packs one record per splat instance, contiguous per tile in depth order.
+/// Packs one record per visible splat, in depth-rank order (the order of
+/// [`Bins::inst_splat`]'s indices, so a tile's records are read in
+/// ascending memory order).
 fn pack(splats: &[Splat], bins: &Bins) -> Vec<f32> {
     // Every float of every record is written below.
-    let mut records = pool::take_for_overwrite(bins.inst_splat.len() * R_STRIDE);
+    let mut records = pool::take_for_overwrite(bins.order.len() * R_STRIDE);
     records
         .par_chunks_mut(R_STRIDE)
         .with_min_len(1024)
-        .zip(bins.inst_splat.par_iter())
-        .for_each(|(rec, &rank)| {
-            let pos = bins.order[rank as usize];
+        .zip(bins.order.par_iter())
+        .for_each(|(rec, &pos)| {
             let s = &splats[pos as usize];
             rec[R_PX] = s.px;
             rec[R_PY] = s.py;

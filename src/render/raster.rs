@@ -2,7 +2,7 @@
 //! into the output planes (see [`rasterize`]).
 
 use super::bin::{Bins, TILE};
-use super::forward::{self, R_STRIDE, TileOut, TileWins};
+use super::forward::{self, TileOut, TileWins};
 use super::{Layout, RenderOutput, pool};
 use crate::img::Image;
 use rayon::prelude::*;
@@ -120,7 +120,8 @@ pub(crate) fn rasterize(
                 let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
                 let ox = tx * TILE;
                 forward::render_tile(
-                    &records[a * R_STRIDE..b * R_STRIDE],
+                    records,
+                    &bins.inst_splat[a..b],
                     feats,
                     nfp,
                     ox,
@@ -228,8 +229,18 @@ mod tests {
         for t in 0..bins.tiles_x * bins.tiles_y {
             let (ox, oy) = ((t % bins.tiles_x) * TILE, (t / bins.tiles_x) * TILE);
             let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
-            let recs = &saved.records[a * R_STRIDE..b * R_STRIDE];
-            forward::render_tile(recs, &saved.feats, saved.nfp, ox, oy, w, h, &mut to);
+            let inst = &bins.inst_splat[a..b];
+            forward::render_tile(
+                &saved.records,
+                inst,
+                &saved.feats,
+                saved.nfp,
+                ox,
+                oy,
+                w,
+                h,
+                &mut to,
+            );
             blends += to.blends;
             for p in 0..TILE * TILE {
                 let (x, y) = (ox + p % TILE, oy + p / TILE);
