@@ -136,6 +136,13 @@ pub(crate) fn reduce(
         rank_of[pos as usize] = rank as u32;
     }
     let segs = segments(l, inp.feat_idx);
+    // The depth channels among the active ones (position, is depth²), in
+    // channel order: their gradients reach z.
+    let zch: Vec<(usize, bool)> = (inp.feat_idx.iter().enumerate())
+        .filter_map(|(c, &fi)| {
+            (l.depth == Some(fi) || l.depth2 == Some(fi)).then_some((c, l.depth2 == Some(fi)))
+        })
+        .collect();
     let nch = nvis.div_ceil(CHUNK);
     let cuts: Vec<usize> = (0..nch)
         .map(|j| if j == 0 { 0 } else { ids[j * CHUNK] as usize })
@@ -192,7 +199,7 @@ pub(crate) fn reduce(
             // Next id of this part not yet written.
             let mut next = 0;
             for pos in j * CHUNK..end {
-                let g = splat_grad(inp, &rank_of, pos, &mut sum);
+                let g = splat_grad(inp, &rank_of, &zch, pos, &mut sum);
                 if let Some(p) = part.as_mut() {
                     let i = ids[pos] as usize - base;
                     // Culled Gaussians between the visible ones: zeros.
@@ -238,10 +245,15 @@ pub(crate) fn reduce(
 /// Sums splat `pos`'s instance records into `sum` (row-major tile order)
 /// and runs its projection backward.
 #[inline]
-fn splat_grad(inp: &ReduceIn, rank_of: &[u32], pos: usize, sum: &mut [f32]) -> ParamGrad {
+fn splat_grad(
+    inp: &ReduceIn,
+    rank_of: &[u32],
+    zch: &[(usize, bool)],
+    pos: usize,
+    sum: &mut [f32],
+) -> ParamGrad {
     let bins = inp.bins;
     let ig = inp.inst_grads;
-    let l = inp.layout;
     let gstride = sum.len();
     let nvis = rank_of.len();
     let rank = rank_of[pos] as usize;
@@ -262,13 +274,12 @@ fn splat_grad(inp: &ReduceIn, rank_of: &[u32], pos: usize, sum: &mut [f32]) -> P
     }
     let z = project::camera_point(inp.map, id, inp.cam).z;
     let mut dz = 0.0;
-    for (c, &fi) in inp.feat_idx.iter().enumerate() {
-        if l.depth == Some(fi) {
-            dz += sum[G_FEAT + c];
-        }
-        if l.depth2 == Some(fi) {
-            dz += 2.0 * z * sum[G_FEAT + c];
-        }
+    for &(c, squared) in zch {
+        dz += if squared {
+            2.0 * z * sum[G_FEAT + c]
+        } else {
+            sum[G_FEAT + c]
+        };
     }
     let sg = SplatGrad {
         px: sum[G_PX],
