@@ -333,16 +333,24 @@ mod tests {
                 .map(|i| bits(&i.as_ref().unwrap().data))
                 .collect();
             all.push(bits(&saved.final_t));
-            let p = gr.params.as_ref().unwrap();
-            for v in [
-                &p.means,
-                &p.log_scales,
-                &p.quats,
-                &p.opacity_logits,
-                &p.colors,
-                &p.semantics,
-            ] {
-                all.push(bits(v));
+            // And with only the colour gradient given: the other feature
+            // groups must come out as zeros.
+            let g_col = ImageGrads {
+                color: g.color.clone(),
+                ..Default::default()
+            };
+            let gr_col = render_backward(&m, &k, &Pose::IDENTITY, &saved, &g_col, want).unwrap();
+            for p in [gr.params.as_ref().unwrap(), gr_col.params.as_ref().unwrap()] {
+                for v in [
+                    &p.means,
+                    &p.log_scales,
+                    &p.quats,
+                    &p.opacity_logits,
+                    &p.colors,
+                    &p.semantics,
+                ] {
+                    all.push(bits(v));
+                }
             }
             let sizes = [saved.records.len(), saved.feats.len()];
             (all, gr.pose.unwrap().map(f64::to_bits), sizes)
