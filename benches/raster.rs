@@ -210,10 +210,10 @@ fn breakdown(cs: &[Case]) {
     for cs in cs {
         let mut rows = Vec::new();
         let cpu0 = cpu_seconds();
-        // Page faults of each run's render + backward (the first run's
-        // include the one-off growth of the reused buffers).
         let wall0 = std::time::Instant::now();
         for _ in 0..reps {
+            // Page faults of this run's render + backward (the first run's
+            // include the one-off growth of the reused buffers).
             let f0 = minor_faults();
             let mut faults = 0;
             let t = std::time::Instant::now();

@@ -76,7 +76,7 @@ impl Drop for Image {
     fn drop(&mut self) {
         // Large buffers go back to the renderer's pool (bounded) for the
         // next frame's outputs; small ones are simply freed.
-        crate::render::pool::give(std::mem::take(&mut self.data));
+        crate::pool::give(std::mem::take(&mut self.data));
     }
 }
 

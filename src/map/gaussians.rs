@@ -83,7 +83,7 @@ impl Drop for MapGrads {
             &mut self.colors,
             &mut self.semantics,
         ] {
-            crate::render::pool::give(std::mem::take(v));
+            crate::pool::give(std::mem::take(v));
         }
     }
 }

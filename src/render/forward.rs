@@ -15,7 +15,8 @@ use super::window::{
     windows,
 };
 
-/// Record layout of a packed splat instance (f32 each).
+/// Record layout of a packed splat (f32 each; one record per visible splat,
+/// shared by all its tile instances).
 pub(crate) const R_PX: usize = 0;
 pub(crate) const R_PY: usize = 1;
 pub(crate) const R_QA: usize = 2;

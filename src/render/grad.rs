@@ -245,7 +245,7 @@ pub(crate) fn backward(
 /// Gradient arrays shaped like `map` with unspecified contents (tens of
 /// MB, from the pool): [`reduce::reduce`] writes every entry.
 fn uninit_like(map: &GaussianMap) -> MapGrads {
-    let z = |v: &Vec<f32>| super::pool::take_for_overwrite(v.len());
+    let z = |v: &Vec<f32>| crate::pool::take_for_overwrite(v.len());
     MapGrads {
         means: z(&map.means),
         log_scales: z(&map.log_scales),

@@ -11,7 +11,6 @@ mod bin;
 pub mod camera_file;
 mod forward;
 mod grad;
-pub(crate) mod pool;
 mod project;
 mod raster;
 mod reduce;
@@ -25,7 +24,7 @@ pub use project::{DILATION, GUARD, NEAR};
 use crate::geom::{Intrinsics, Pose};
 use crate::img::Image;
 use crate::map::{GaussianMap, MapGrads};
-use crate::{Error, Result};
+use crate::{Error, Result, pool};
 use bin::Bins;
 use forward::{
     R_IQA, R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_ROW, R_STRIDE, R_TAU, R_X0, R_X1, R_Y0, R_Y1,
@@ -154,15 +153,16 @@ impl Layout {
 pub struct ForwardTimings {
     /// Projection of every Gaussian.
     pub project: f64,
-    /// Depth sort, tile binning and packing of the per-tile records.
+    /// Depth sort, tile binning and packing of the splat records and
+    /// feature rows.
     pub bin: f64,
     /// Per-tile compositing and writing the images.
     pub raster: f64,
 }
 
 /// State kept from the forward for the backward (projection, binning, packed
-/// per-tile splat records, final transmittance and last contributor per
-/// pixel).
+/// splat records and feature rows, each tile's windows, final transmittance
+/// and last contributor per pixel).
 #[derive(Clone, Debug, Default)]
 pub struct Saved {
     pub(crate) intr: Option<Intrinsics>,

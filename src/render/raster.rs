@@ -3,8 +3,9 @@
 
 use super::bin::{Bins, TILE};
 use super::forward::{self, TileOut, TileWins};
-use super::{Layout, RenderOutput, pool};
+use super::{Layout, RenderOutput};
 use crate::img::Image;
+use crate::pool;
 use rayon::prelude::*;
 
 /// Tiles per raster task: a run of tiles along one tile row, small enough

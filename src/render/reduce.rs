@@ -179,7 +179,7 @@ pub(crate) fn reduce(
     };
     // Per-splat pose contributions, summed in order afterwards (f64).
     let mut poses: Vec<[f64; 6]> = if want_pose {
-        super::pool::par_zeroed(nvis)
+        crate::pool::par_zeroed(nvis)
     } else {
         Vec::new()
     };

@@ -1,5 +1,5 @@
-//! Recycling of the large per-frame float buffers (packed records, feature
-//! rows, rendered images, gradients). A fresh buffer of tens of MB costs
+//! Recycling of the large per-frame float buffers (the renderer's packed
+//! records and feature rows, rendered images, gradients). A fresh buffer of tens of MB costs
 //! more in page faults than the work written into it (about 1.5 µs per
 //! 4 KiB page on the reference VM), and SLAM renders frame after frame of
 //! the same size. Large [`crate::img::Image`]s and [`crate::map::MapGrads`]
@@ -10,9 +10,9 @@
 use rayon::prelude::*;
 use std::sync::Mutex;
 
-/// Buffers kept at most: a forward + backward at C = 16 cycles about 16
-/// (records, features, five images, final T, six gradient groups, upstream
-/// images).
+/// Buffers kept at most: a forward + backward at C = 16 cycles 19
+/// (records, features, five images, final T, six gradient groups, five
+/// upstream images).
 const KEEP: usize = 24;
 /// Bytes kept at most.
 const KEEP_BYTES: usize = 256 << 20;
