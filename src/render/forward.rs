@@ -232,7 +232,7 @@ fn tile_kernel<S: Simd, const NB: usize>(
         }
     }
     let mut blends = 0u64;
-    let mut wins = [Win::row(0, 0); MAX_WINS];
+    let mut wins = [0u32; MAX_WINS];
     // Per window of the current splat: weights and blended-lane bits.
     let mut wv = [[0.0f32; LANES]; MAX_WINS];
     let mut bm = [0u32; MAX_WINS];
@@ -272,7 +272,7 @@ fn tile_kernel<S: Simd, const NB: usize>(
         }
         let kk = (k + 1) as f32;
         let nw = windows(&span, &sp, ox, oy, y0, y1, &mut wins);
-        out.wins.wins.extend(wins[..nw].iter().map(|w| w.pack(oy)));
+        out.wins.wins.extend_from_slice(&wins[..nw]);
         out.wins.end.push(out.wins.wins.len() as u32);
         let (one, tmin, zero, kk) = (S::splat(1.0), S::splat(T_MIN), S::zero(), S::splat(kk));
         // Two passes over the splat's windows (disjoint pixels, so the
@@ -280,7 +280,8 @@ fn tile_kernel<S: Simd, const NB: usize>(
         // window, a branch-free loop in which the out-of-order core
         // overlaps the windows' long exp chains; then the blends, whose
         // data-dependent loop exits would otherwise cut that overlap.
-        for (j, win) in wins[..nw].iter().enumerate() {
+        for (j, &packed) in wins[..nw].iter().enumerate() {
+            let win = &Win::unpack(packed, oy);
             let (alpha, _) = alpha_win::<S>(&sp, &win_xy::<S>(&sp, ox, win));
             let (qa, qb) = win.q(oy);
             let tt = S::load2(&t, qa, qb);
@@ -301,7 +302,8 @@ fn tile_kernel<S: Simd, const NB: usize>(
             S::store2(&mut last, qa, qb, S::select(blend, kk, lr));
             bm[j] = S::movemask(blend);
         }
-        for (j, win) in wins[..nw].iter().enumerate() {
+        for (j, &packed) in wins[..nw].iter().enumerate() {
+            let win = Win::unpack(packed, oy);
             let mut mask = bm[j];
             blends += mask.count_ones() as u64;
             let wrow = &wv[j];

@@ -194,6 +194,7 @@ impl Win {
     /// The window as one `u32` (tile-local columns and rows are below 256),
     /// for the tile origin row `oy`; [`Win::unpack`] inverts it.
     #[inline(always)]
+    #[cfg(test)]
     pub fn pack(&self, oy: usize) -> u32 {
         (self.ca as u32)
             | (((self.ya - oy) as u32) << 8)
@@ -242,10 +243,16 @@ impl Win {
 pub(crate) const MAX_WINS: usize = 2 * TILE;
 
 /// Windows covering every pixel of rows `y0..=y1` (rows of the tile at
-/// origin (`ox`, `oy`)) that [`Span::cols_tile`] keeps, written to `wins`; returns how many. Wide rows
-/// get consecutive plain windows from their first column, two neighbouring
-/// rows that both fit in `HALF` columns share one window. (A list rather
-/// than a callback, so the kernels' loop bodies stay in their AVX2 build.)
+/// origin (`ox`, `oy`)) that [`Span::cols_tile`] keeps, written packed (see
+/// [`Win::pack`]) to `wins`; returns how many.
+///
+/// Every kept row is cut into aligned half windows (columns `4h..4h + 3`
+/// from the half holding its first kept column to the one holding its
+/// last) and consecutive halves, of any rows, are paired into windows; an
+/// odd last half is paired with a half of the padding columns, whose pixels
+/// are finished. Branch-free apart from the row loop, and the halves are
+/// 16-byte aligned in the padded tile state. (A list rather than a
+/// callback, so the kernels' loop bodies stay in their AVX2 build.)
 #[inline(always)]
 pub(crate) fn windows(
     span: &Span,
@@ -254,52 +261,32 @@ pub(crate) fn windows(
     oy: usize,
     y0: usize,
     y1: usize,
-    wins: &mut [Win; MAX_WINS],
+    wins: &mut [u32; MAX_WINS],
 ) -> usize {
     let (c0s, c1s, oks) = span.cols_tile(s, ox, oy);
+    // Halves as `column | row << 8`; four slots per row are always written
+    // and the count only advances over the row's real ones.
+    let mut halves = [0u16; 2 * MAX_WINS + HALF];
     let mut n = 0;
-    let mut f = |w: Win| {
-        wins[n] = w;
-        n += 1;
-    };
-    // A narrow row waiting for its next row: (y, c0, c1).
-    let mut pend: Option<(usize, usize, usize)> = None;
     for y in y0..=y1 {
         let r = y - oy;
-        if !oks[r] {
-            continue;
+        // Integer-valued and within the tile for a kept row; a rejected
+        // row's values are masked out.
+        let h0 = (c0s[r] as usize / HALF).min(TILE / HALF - 1);
+        let h1 = c1s[r] as usize / HALF;
+        let cnt = (h1 + 1).wrapping_sub(h0) & 0usize.wrapping_sub(oks[r] as usize);
+        for i in 0..HALF {
+            halves[n + i] = (((h0 + i) * HALF) | (r << 8)) as u16;
         }
-        // Integer-valued and within the tile: exact conversions.
-        let (c0, c1) = (c0s[r] as usize, c1s[r] as usize);
-        if c1 - c0 < HALF {
-            if let Some((yp, p0, p1)) = pend {
-                let (lo, hi) = (p0.min(c0), p1.max(c1));
-                if yp + 1 == y && hi - lo < HALF {
-                    f(Win {
-                        ca: lo,
-                        ya: yp,
-                        cb: lo,
-                        yb: y,
-                    });
-                    pend = None;
-                    continue;
-                }
-                f(Win::row(p0, yp));
-            }
-            pend = Some((y, c0, c1));
-            continue;
-        }
-        if let Some((yp, p0, _)) = pend.take() {
-            f(Win::row(p0, yp));
-        }
-        for cx in (c0..=c1).step_by(LANES) {
-            f(Win::row(cx, y));
-        }
+        n += cnt;
     }
-    if let Some((yp, p0, _)) = pend {
-        f(Win::row(p0, yp));
+    // The partner of an odd last half: row 0, first padding column.
+    halves[n] = TILE as u16;
+    let nw = n.div_ceil(2);
+    for (j, w) in wins[..nw].iter_mut().enumerate() {
+        *w = halves[2 * j] as u32 | (halves[2 * j + 1] as u32) << 16;
     }
-    n
+    nw
 }
 
 /// Per lane of window `w` (tile origin column `ox`): the pixel centre's
@@ -388,7 +375,7 @@ mod tests {
                 inv_qa,
             };
             let span = Span::new(&sp, ox);
-            let mut wins = [Win::row(0, 0); MAX_WINS];
+            let mut wins = [0u32; MAX_WINS];
             // Every other splat: a random band of rows (as a bbox clipped
             // to the tile gives).
             let (r0, r1) = if rnd() < 0.5 {
@@ -401,12 +388,9 @@ mod tests {
             let nw = windows(&span, &sp, ox, oy, oy + r0, oy + r1, &mut wins);
             let mut cover = [0u32; TILE_PIXELS];
             let mut lane_alpha = [0.0f32; TILE_PIXELS];
-            for w in &wins[..nw] {
-                let back = Win::unpack(w.pack(oy), oy);
-                assert_eq!(
-                    (back.ca, back.ya, back.cb, back.yb),
-                    (w.ca, w.ya, w.cb, w.yb)
-                );
+            for &packed in &wins[..nw] {
+                let w = &Win::unpack(packed, oy);
+                assert_eq!(w.pack(oy), packed);
                 let (a, _) = alpha_win::<Portable>(&sp, &win_xy::<Portable>(&sp, ox, w));
                 for (l, &al) in a.iter().enumerate() {
                     let col = if l < HALF { w.ca + l } else { w.cb + l - HALF };
