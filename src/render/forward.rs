@@ -89,6 +89,31 @@ pub(crate) fn prefetch(s: &[f32]) {
     let _ = s;
 }
 
+/// Asks the CPU to start loading `s` into the level-2 cache (a hint, like
+/// [`prefetch`]): for data needed only after a long computation, without
+/// pushing that computation's working set out of the level-1 cache.
+#[inline(always)]
+pub(crate) fn prefetch_l2<T>(s: &[T]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T1, _mm_prefetch};
+        let bytes = std::mem::size_of_val(s);
+        let p = s.as_ptr() as *const i8;
+        let mut off = 0;
+        while off < bytes {
+            // SAFETY: prefetching never faults; the address is in bounds.
+            unsafe { _mm_prefetch::<_MM_HINT_T1>(p.wrapping_add(off)) };
+            off += 64;
+        }
+        if bytes > 0 {
+            // The last element's line (the slice need not start on a line).
+            unsafe { _mm_prefetch::<_MM_HINT_T1>(p.wrapping_add(bytes - 1)) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = s;
+}
+
 /// Output of one tile: `acc[p * nfp + ch]` (pixel-major, padded channels),
 /// final transmittance, and the
 /// number of splats of the tile list up to and including the last blended one

@@ -147,6 +147,24 @@ pub(crate) fn backward(
             let nx = TILE.min(w - ox);
             let ny = TILE.min(h - oy);
             let mut flag = 0u32;
+            // The next tile (usually this worker's next one) reads its
+            // upstream rows from memory: start fetching them into L2 now,
+            // so its gather below does not wait on memory.
+            if t + 1 < ntiles {
+                let (nox, noy) = (
+                    ((t + 1) % bins.tiles_x) * TILE,
+                    ((t + 1) / bins.tiles_x) * TILE,
+                );
+                let (nnx, nny) = (TILE.min(w - nox), TILE.min(h - noy));
+                for ly in 0..nny {
+                    let src = (noy + ly) * w + nox;
+                    for act in &active {
+                        forward::prefetch_l2(&act.plane[src..src + nnx]);
+                    }
+                    forward::prefetch_l2(&saved.final_t[src..src + nnx]);
+                    forward::prefetch_l2(&saved.last[src..src + nnx]);
+                }
+            }
             if a == b {
                 // Nothing to differentiate, but its upstream pixels are
                 // still checked for finiteness.

@@ -120,6 +120,17 @@ pub(crate) fn rasterize(
                 let t = task.ty * tiles_x + tx;
                 let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
                 let ox = tx * TILE;
+                // The tile's pixels in the output planes are written right
+                // after it is composited: start fetching those lines now
+                // (into L2), so the write-out does not wait on memory.
+                let lx = (tx - task.tx0) * TILE;
+                let nx = TILE.min(w - ox);
+                for r in &task.rows {
+                    forward::prefetch_l2(&r[lx..lx + nx]);
+                }
+                for r in &task.last {
+                    forward::prefetch_l2(&r[lx..lx + nx]);
+                }
                 forward::render_tile(
                     records,
                     &bins.inst_splat[a..b],
@@ -139,8 +150,6 @@ pub(crate) fn rasterize(
                     wins: std::mem::replace(&mut to.wins.wins, Vec::with_capacity(nw)),
                     end: std::mem::replace(&mut to.wins.end, Vec::with_capacity(ne)),
                 });
-                let lx = (tx - task.tx0) * TILE;
-                let nx = TILE.min(w - ox);
                 for ly in 0..ny {
                     let src = ly * TILE;
                     task.rows[ly][lx..lx + nx].copy_from_slice(&to.t[src..src + nx]);
