@@ -2,7 +2,7 @@
 //!
 //! Splats are visited back to front starting from the stored final
 //! transmittance and last-contributor count of each pixel, over the pixel
-//! windows the forward evaluated (replayed, not planned again), and every
+//! windows in which the forward blended (replayed, not planned again), and every
 //! per-pixel skip decision is recomputed with the same f32 expressions as
 //! the forward, so the two make identical decisions. Each splat instance
 //! gets its own gradient record (per-tile buffer); the per-Gaussian sums are
@@ -46,7 +46,7 @@ pub(crate) struct TileIn<'a> {
     pub g: &'a [f32],
     pub t_final: &'a [f32],
     pub last: &'a [u32],
-    /// The windows the forward evaluated per splat of this tile.
+    /// The windows in which the forward blended, per splat of this tile.
     pub wins: &'a TileWins,
     pub ox: usize,
     pub oy: usize,
@@ -224,25 +224,19 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
         // the channel loops (data-dependent exits), then the ∂L/∂α terms.
         // Kept apart so the out-of-order core overlaps the windows' long
         // exp chains instead of restarting them after each mispredicted
-        // loop exit. Windows none of whose pixels blended this splat or a
-        // later one are dropped first (nothing to do there).
-        let mut nw = 0;
-        for &packed in wins {
-            let win = Win::unpack(packed, oy);
-            let (q0, q1) = win.q(oy);
-            let later = S::le(kk, S::load2(&lastf, q0, q1));
-            st[nw].win = win;
-            st[nw].on = later;
-            nw += (S::movemask(later) != 0) as usize;
-        }
+        // loop exit. (The forward saved only the windows in which this
+        // splat blended a pixel.)
+        let nw = wins.len();
         let mut any = 0u32;
-        for ws in &mut st[..nw] {
-            let win = ws.win;
+        for (ws, &packed) in st.iter_mut().zip(wins) {
+            let win = Win::unpack(packed, oy);
             let (q0, q1) = win.q(oy);
             let xy = win_xy::<S>(&sp, ox, &win);
             let (alpha, e) = alpha_win::<S>(&sp, &xy);
             // Active: blended in the forward (valid and not after the last).
-            let on = S::and(S::gt(alpha, zero), ws.on);
+            let later = S::le(kk, S::load2(&lastf, q0, q1));
+            let on = S::and(S::gt(alpha, zero), later);
+            ws.win = win;
             let alpha = S::and(alpha, on);
             let tr = S::load2(&t, q0, q1);
             // One division per lane: T before this splat and 1/(1 − α) for

@@ -129,8 +129,8 @@ pub(crate) struct TileOut {
     pub wins: TileWins,
 }
 
-/// The pixel windows ([`Win::pack`]ed) the forward evaluated for each splat
-/// of one tile, in tile-list order: splat `k`'s are
+/// The pixel windows ([`Win::pack`]ed) in which the forward blended at
+/// least one pixel, for each splat of one tile, in tile-list order: splat `k`'s are
 /// `wins[end[k − 1]..end[k]]` (`end[−1]` = 0). Splats after an early stop
 /// have no entry. The backward replays them instead of planning again
 /// (same windows by construction, so the same bits).
@@ -297,14 +297,14 @@ fn tile_kernel<S: Simd, const NB: usize>(
         }
         let kk = (k + 1) as f32;
         let nw = windows(&span, &sp, ox, oy, y0, y1, &mut wins);
-        out.wins.wins.extend_from_slice(&wins[..nw]);
-        out.wins.end.push(out.wins.wins.len() as u32);
         let (one, tmin, zero, kk) = (S::splat(1.0), S::splat(T_MIN), S::zero(), S::splat(kk));
         // Two passes over the splat's windows (disjoint pixels, so the
         // order of the updates changes nothing): first α and T of every
         // window, a branch-free loop in which the out-of-order core
         // overlaps the windows' long exp chains; then the blends, whose
         // data-dependent loop exits would otherwise cut that overlap.
+        let mut ns = 0;
+        let mut kept = [0u32; MAX_WINS];
         for (j, &packed) in wins[..nw].iter().enumerate() {
             let win = &Win::unpack(packed, oy);
             let (alpha, _) = alpha_win::<S>(&sp, &win_xy::<S>(&sp, ox, win));
@@ -326,7 +326,13 @@ fn tile_kernel<S: Simd, const NB: usize>(
             let lr = S::load2(&last, qa, qb);
             S::store2(&mut last, qa, qb, S::select(blend, kk, lr));
             bm[j] = S::movemask(blend);
+            // The backward replays only windows that blended a pixel here
+            // (it would find every lane of the others inactive).
+            kept[ns] = packed;
+            ns += (bm[j] != 0) as usize;
         }
+        out.wins.wins.extend_from_slice(&kept[..ns]);
+        out.wins.end.push(out.wins.wins.len() as u32);
         for (j, &packed) in wins[..nw].iter().enumerate() {
             let win = Win::unpack(packed, oy);
             let mut mask = bm[j];

@@ -182,7 +182,7 @@ pub struct Saved {
     pub(crate) final_t: Vec<f32>,
     pub(crate) last: Vec<u32>,
     pub(crate) blends: u64,
-    /// Per tile, the pixel windows the forward evaluated per splat.
+    /// Per tile, the pixel windows in which the forward blended, per splat.
     pub(crate) wins: Vec<forward::TileWins>,
     pub(crate) timings: ForwardTimings,
 }
