@@ -44,37 +44,76 @@ fn tile_rect(s: &Splat) -> [usize; 4] {
 /// the thread count (the result does not depend on it either way).
 const CHUNK: usize = 8192;
 
+/// Keys per radix-sort chunk (fixed, like [`CHUNK`]).
+const RADIX_CHUNK: usize = 1 << 14;
+
 /// The total depth order as sorted keys `(bits of z) << 32 | position`:
 /// z ≥ NEAR > 0, so the IEEE bit pattern orders like the value, and
 /// `splats` is in Gaussian-index order, so its position breaks ties by index.
 /// An LSD radix sort on the z bits (three stable passes of 11 bits): the
 /// keys start in position order, so ties stay in it, and the result is the
 /// same sorted list a comparison sort of the unique keys gives.
+///
+/// Each pass is a parallel counting sort over fixed chunks: per-chunk digit
+/// counts, a prefix over (digit, chunk) that gives every chunk its first
+/// slot per digit, then each chunk scatters its keys in order. That is
+/// exactly the serial stable pass, whatever the thread count.
 fn depth_keys(splats: &[Splat]) -> Vec<u64> {
-    let mut keys: Vec<u64> = splats
+    use std::sync::atomic::AtomicU64;
+    const DIGITS: usize = 1 << 11;
+    let n = splats.len();
+    let mut src: Vec<AtomicU64> = splats
         .par_iter()
         .enumerate()
-        .map(|(k, s)| ((s.z.to_bits() as u64) << 32) | k as u64)
+        .map(|(k, s)| AtomicU64::new(((s.z.to_bits() as u64) << 32) | k as u64))
         .collect();
-    let mut tmp = vec![0u64; keys.len()];
+    let mut dst: Vec<AtomicU64> = (0..n)
+        .into_par_iter()
+        .with_min_len(1 << 14)
+        .map(|_| AtomicU64::new(0))
+        .collect();
     for shift in [32u32, 43, 54] {
-        let digit = |k: u64| ((k >> shift) & 0x7ff) as usize;
-        let mut count = vec![0usize; 2048];
-        for &k in &keys {
-            count[digit(k)] += 1;
+        let digit = |k: u64| ((k >> shift) as usize) & (DIGITS - 1);
+        let counts: Vec<Vec<u32>> = src
+            .par_chunks(RADIX_CHUNK)
+            .map(|c| {
+                let mut h = vec![0u32; DIGITS];
+                for k in c {
+                    h[digit(k.load(Ordering::Relaxed))] += 1;
+                }
+                h
+            })
+            .collect();
+        // A digit every key has: the pass would not move anything.
+        if (0..DIGITS).any(|d| counts.iter().map(|c| c[d] as usize).sum::<usize>() == n) {
+            continue;
         }
-        let mut sum = 0;
-        for c in count.iter_mut() {
-            (*c, sum) = (sum, sum + *c);
+        let mut starts = vec![vec![0u32; DIGITS]; counts.len()];
+        let mut sum = 0u32;
+        for d in 0..DIGITS {
+            for (st, c) in starts.iter_mut().zip(&counts) {
+                st[d] = sum;
+                sum += c[d];
+            }
         }
-        for &k in &keys {
-            let d = digit(k);
-            tmp[count[d]] = k;
-            count[d] += 1;
-        }
-        std::mem::swap(&mut keys, &mut tmp);
+        // Each slot is written by exactly one chunk; relaxed atomic stores
+        // are plain stores on x86-64 and AArch64.
+        src.par_chunks(RADIX_CHUNK)
+            .zip(starts.into_par_iter())
+            .for_each(|(c, mut st)| {
+                for k in c {
+                    let v = k.load(Ordering::Relaxed);
+                    let d = digit(v);
+                    dst[st[d] as usize].store(v, Ordering::Relaxed);
+                    st[d] += 1;
+                }
+            });
+        std::mem::swap(&mut src, &mut dst);
     }
-    keys
+    src.par_iter()
+        .with_min_len(1 << 14)
+        .map(|k| k.load(Ordering::Relaxed))
+        .collect()
 }
 
 /// Bins `splats` (already culled) for a `width × height` image.
