@@ -252,11 +252,13 @@ pub fn render(
     // cost more in page faults than the projection itself).
     let mut projected = PROJ_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
     let mut splats = SPLAT_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
-    (0..map.len())
-        .into_par_iter()
-        .with_min_len(1024)
-        .map(|i| project::project(map, i, &cam))
-        .collect_into_vec(&mut projected);
+    // Every entry is overwritten below; only growth writes anything here.
+    projected.resize(map.len(), None);
+    const PROJ_CHUNK: usize = 1024;
+    projected
+        .par_chunks_mut(PROJ_CHUNK)
+        .enumerate()
+        .for_each(|(j, out)| project::project_chunk(map, j * PROJ_CHUNK, &cam, out));
     // Compaction in parallel over fixed chunks: count, then each chunk
     // lists its survivors in its own stretch of `ids` (Gaussian order).
     const PCHUNK: usize = 8192;

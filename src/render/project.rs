@@ -237,6 +237,161 @@ fn project_impl(map: &GaussianMap, i: usize, cam: &Cam) -> Option<Splat> {
     })
 }
 
+/// Projects Gaussians `i0..i0 + out.len()` into `out`: for isotropic maps
+/// eight at a time on SIMD lanes, with exactly the f32 operations of
+/// [`project`] in its order (so the same bits; the exponentials and the
+/// logarithm stay per-lane library calls), otherwise one by one.
+pub(crate) fn project_chunk(map: &GaussianMap, i0: usize, cam: &Cam, out: &mut [Option<Splat>]) {
+    if map.scale_kind != ScaleKind::Isotropic {
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = project(map, i0 + k, cam);
+        }
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if super::simd::level() == super::simd::Level::Avx2 {
+        // SAFETY: `level` only reports what the CPU supports.
+        return unsafe { project_chunk_avx2(map, i0, cam, out) };
+    }
+    project_chunk_impl::<super::simd::Portable>(map, i0, cam, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn project_chunk_avx2(map: &GaussianMap, i0: usize, cam: &Cam, out: &mut [Option<Splat>]) {
+    project_chunk_impl::<super::simd::Avx>(map, i0, cam, out)
+}
+
+#[inline(always)]
+fn project_chunk_impl<S: super::simd::Simd>(
+    map: &GaussianMap,
+    i0: usize,
+    cam: &Cam,
+    out: &mut [Option<Splat>],
+) {
+    use super::simd::W;
+    let n8 = out.len() / W * W;
+    let (head, tail) = out.split_at_mut(n8);
+    for (c, o8) in head.chunks_exact_mut(W).enumerate() {
+        project8::<S>(map, i0 + c * W, cam, o8);
+    }
+    for (k, o) in tail.iter_mut().enumerate() {
+        *o = project_impl(map, i0 + n8 + k, cam);
+    }
+}
+
+/// A vector with lane `k` = `f(k)`.
+#[inline(always)]
+fn lanes<S: super::simd::Simd>(f: impl Fn(usize) -> f32) -> S::V {
+    S::load(&std::array::from_fn(f))
+}
+
+/// [`project_impl`] of the isotropic Gaussians `i0..i0 + 8`, one per lane.
+#[inline(always)]
+fn project8<S: super::simd::Simd>(
+    map: &GaussianMap,
+    i0: usize,
+    cam: &Cam,
+    out: &mut [Option<Splat>],
+) {
+    use super::simd::W;
+    let c = S::splat;
+    let z0 = S::zero();
+    let m = &map.means[3 * i0..3 * (i0 + W)];
+    let (mx, my, mz) = (
+        lanes::<S>(|k| m[3 * k]),
+        lanes::<S>(|k| m[3 * k + 1]),
+        lanes::<S>(|k| m[3 * k + 2]),
+    );
+    // True where finite (x·0 is NaN for ±∞ and NaN).
+    let finite = |v: S::V| S::ge(S::mul(v, z0), z0);
+    // xc = R m + t, as glam forms it: ((c0 mx + c1 my) + c2 mz) + t.
+    let r = cam.r;
+    let row = |a: f32, b: f32, d: f32, t: f32| {
+        S::add(
+            S::add(S::add(S::mul(c(a), mx), S::mul(c(b), my)), S::mul(c(d), mz)),
+            c(t),
+        )
+    };
+    let xx = row(r.x_axis.x, r.y_axis.x, r.z_axis.x, cam.t.x);
+    let xy = row(r.x_axis.y, r.y_axis.y, r.z_axis.y, cam.t.y);
+    let z = row(r.x_axis.z, r.y_axis.z, r.z_axis.z, cam.t.z);
+    let mut keep = S::and(
+        S::and(finite(xx), finite(xy)),
+        S::and(finite(z), S::ge(z, c(NEAR))),
+    );
+    let sc = lanes::<S>(|k| map.log_scales[i0 + k].exp());
+    let s2 = S::mul(sc, sc);
+    let rx = S::div(xx, z);
+    let ry = S::div(xy, z);
+    // f32::clamp: below the minimum, then above the maximum.
+    let clamp = |v: S::V, lim: f32| {
+        let v = S::select(S::lt(v, c(-lim)), c(-lim), v);
+        S::select(S::gt(v, c(lim)), c(lim), v)
+    };
+    let ux = clamp(rx, cam.lim_x);
+    let uy = clamp(ry, cam.lim_y);
+    let j0 = [S::div(c(cam.fx), z), z0, S::div(S::mul(c(-cam.fx), ux), z)];
+    let j1 = [z0, S::div(c(cam.fy), z), S::div(S::mul(c(-cam.fy), uy), z)];
+    // diag(s²) · j, column by column as glam's Mat3 · Vec3.
+    let cov = [[s2, z0, z0], [z0, s2, z0], [z0, z0, s2]];
+    let mat_vec = |j: &[S::V; 3]| -> [S::V; 3] {
+        std::array::from_fn(|e| {
+            S::add(
+                S::add(S::mul(cov[0][e], j[0]), S::mul(cov[1][e], j[1])),
+                S::mul(cov[2][e], j[2]),
+            )
+        })
+    };
+    let dot = |u: &[S::V; 3], v: &[S::V; 3]| {
+        S::add(
+            S::add(S::mul(u[0], v[0]), S::mul(u[1], v[1])),
+            S::mul(u[2], v[2]),
+        )
+    };
+    let (cj0, cj1) = (mat_vec(&j0), mat_vec(&j1));
+    let a = S::add(dot(&j0, &cj0), c(DILATION));
+    let b = dot(&j0, &cj1);
+    let cc = S::add(dot(&j1, &cj1), c(DILATION));
+    let det = S::sub(S::mul(a, cc), S::mul(b, b));
+    keep = S::and(keep, S::and(finite(det), S::gt(det, z0)));
+    let px = S::add(S::div(S::mul(c(cam.fx), xx), z), c(cam.cx));
+    let py = S::add(S::div(S::mul(c(cam.fy), xy), z), c(cam.cy));
+    let mid = S::mul(c(0.5), S::add(a, cc));
+    // max(·, 0) is 0 for NaN, like f32::max.
+    let lam = S::add(mid, S::sqrt(S::max(S::sub(S::mul(mid, mid), det), z0)));
+    let radius = S::ceil(S::mul(c(3.0), S::sqrt(lam)));
+    keep = S::and(keep, S::and(S::and(finite(px), finite(py)), finite(radius)));
+    let (w, h) = (cam.width as f32, cam.height as f32);
+    let x0 = S::max(S::ceil(S::sub(px, radius)), z0);
+    let x1 = S::min(S::floor(S::add(px, radius)), c(w - 1.0));
+    let y0 = S::max(S::ceil(S::sub(py, radius)), z0);
+    let y1 = S::min(S::floor(S::add(py, radius)), c(h - 1.0));
+    keep = S::and(keep, S::and(S::le(x0, x1), S::le(y0, y1)));
+    let qa = S::div(cc, det);
+    let qb = S::div(S::neg(b), det);
+    let qc = S::div(a, det);
+    let keep = S::movemask(keep);
+    let st = S::store;
+    let (z, px, py, qa, qb, qc) = (st(z), st(px), st(py), st(qa), st(qb), st(qc));
+    let (x0, x1, y0, y1) = (st(x0), st(x1), st(y0), st(y1));
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = (keep >> k & 1 != 0).then(|| {
+            let opacity = map.opacity(i0 + k);
+            let conic = [qa[k], qb[k], qc[k]];
+            Splat {
+                z: z[k],
+                px: px[k],
+                py: py[k],
+                conic,
+                opacity,
+                bbox: [x0[k] as u32, x1[k] as u32, y0[k] as u32, y1[k] as u32],
+                span: super::window::span_consts(conic[0], conic[1], conic[2], opacity),
+            }
+        });
+    }
+}
+
 /// Upstream gradients of one Gaussian's screen-space quantities, summed over
 /// every pixel it touched.
 #[derive(Clone, Copy, Debug, Default)]
@@ -399,4 +554,91 @@ pub(crate) fn project_backward(
     }
     out.pose = pose;
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn bits(s: &Option<Splat>) -> Option<Vec<u32>> {
+        s.map(|s| {
+            let mut v = vec![s.z, s.px, s.py, s.opacity];
+            v.extend(s.conic);
+            v.extend(s.span);
+            let mut b: Vec<u32> = v.iter().map(|x| x.to_bits()).collect();
+            b.extend(s.bbox);
+            b
+        })
+    }
+
+    /// The eight-lane projection gives, Gaussian by Gaussian, the bits of
+    /// the scalar one (and the same culling), in its portable and AVX2
+    /// builds, over random maps and cameras that put Gaussians behind the
+    /// camera, at the near plane, beyond the guard band and off-screen,
+    /// with tiny and huge scales (a tail that is not a multiple of eight too).
+    #[test]
+    fn eight_lanes_match_scalar_bits() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(99);
+        let mut kept = 0;
+        let mut culled = 0;
+        for round in 0..40 {
+            let mut m = GaussianMap::new(ScaleKind::Isotropic, 0);
+            let n = 8 * 37 + round % 8;
+            for _ in 0..n {
+                let z = match rng.random_range(0..6) {
+                    0 => rng.random_range(-2.0..0.02f32),
+                    1 => NEAR * rng.random_range(0.5..1.5f32),
+                    _ => rng.random_range(0.2..8.0f32),
+                };
+                let spread = if rng.random_bool(0.2) { 4.0 } else { 0.8 };
+                let (x, y) = (
+                    rng.random_range(-spread..spread) * z.abs().max(0.1),
+                    rng.random_range(-spread..spread) * z.abs().max(0.1),
+                );
+                let ls = match rng.random_range(0..5) {
+                    0 => rng.random_range(-12.0..-6.0f32),
+                    1 => rng.random_range(0.0..4.0f32),
+                    _ => rng.random_range(-5.0..-2.0f32),
+                };
+                m.push(
+                    [x, y, z],
+                    &[ls],
+                    [1.0, 0.0, 0.0, 0.0],
+                    rng.random_range(-6.0..6.0),
+                    [0.5; 3],
+                    &[],
+                    0,
+                )
+                .unwrap();
+            }
+            let (w, h) = (rng.random_range(8..200usize), rng.random_range(8..150usize));
+            let f = rng.random_range(0.3..2.0f32) * w as f32;
+            let k = Intrinsics::new(f, f * rng.random_range(0.8..1.2f32), w as f32 / 2.0, h as f32 / 2.0, w, h)
+                .unwrap();
+            let pose = Pose::exp(&[
+                rng.random_range(-0.3..0.3),
+                rng.random_range(-0.3..0.3),
+                rng.random_range(-0.3..0.3),
+                rng.random_range(-0.4..0.4),
+                rng.random_range(-0.4..0.4),
+                rng.random_range(-0.4..0.4),
+            ]);
+            let cam = Cam::new(&k, &pose);
+            let want: Vec<_> = (0..n).map(|i| bits(&project(&m, i, &cam))).collect();
+            let mut got = vec![None; n];
+            project_chunk_impl::<crate::render::simd::Portable>(&m, 0, &cam, &mut got);
+            assert_eq!(got.iter().map(bits).collect::<Vec<_>>(), want, "portable, round {round}");
+            #[cfg(target_arch = "x86_64")]
+            if std::is_x86_feature_detected!("avx2") {
+                let mut got = vec![None; n];
+                // SAFETY: AVX2 checked above.
+                unsafe { project_chunk_avx2(&m, 0, &cam, &mut got) };
+                assert_eq!(got.iter().map(bits).collect::<Vec<_>>(), want, "AVX2, round {round}");
+            }
+            kept += want.iter().filter(|s| s.is_some()).count();
+            culled += want.iter().filter(|s| s.is_none()).count();
+        }
+        assert!(kept > 2000 && culled > 2000, "kept {kept}, culled {culled}");
+    }
 }

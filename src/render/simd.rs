@@ -88,6 +88,11 @@ pub(crate) trait Simd: Copy {
     /// Per lane the float with bits `(bits(k) − c) << 23` (wrapping), the
     /// power of two in `exp`.
     fn pow2_bits(k: Self::V, c: u32) -> Self::V;
+    /// Correctly rounded square root, and rounding up / down to an integer
+    /// (exact), per lane.
+    fn sqrt(a: Self::V) -> Self::V;
+    fn ceil(a: Self::V) -> Self::V;
+    fn floor(a: Self::V) -> Self::V;
 }
 
 /// Plain arrays; the compiler vectorises what it can.
@@ -208,6 +213,18 @@ impl Simd for Portable {
     #[inline(always)]
     fn pow2_bits(k: Self::V, c: u32) -> Self::V {
         std::array::from_fn(|j| f32::from_bits(k[j].to_bits().wrapping_sub(c) << 23))
+    }
+    #[inline(always)]
+    fn sqrt(a: Self::V) -> Self::V {
+        a.map(f32::sqrt)
+    }
+    #[inline(always)]
+    fn ceil(a: Self::V) -> Self::V {
+        a.map(f32::ceil)
+    }
+    #[inline(always)]
+    fn floor(a: Self::V) -> Self::V {
+        a.map(f32::floor)
     }
 }
 
@@ -359,6 +376,18 @@ mod avx {
                 _mm256_castsi256_ps(_mm256_slli_epi32::<23>(i))
             }
         }
+        #[inline(always)]
+        fn sqrt(a: Self::V) -> Self::V {
+            unsafe { _mm256_sqrt_ps(a) }
+        }
+        #[inline(always)]
+        fn ceil(a: Self::V) -> Self::V {
+            unsafe { _mm256_round_ps::<{ _MM_FROUND_TO_POS_INF | _MM_FROUND_NO_EXC }>(a) }
+        }
+        #[inline(always)]
+        fn floor(a: Self::V) -> Self::V {
+            unsafe { _mm256_round_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(a) }
+        }
     }
 }
 
@@ -432,6 +461,9 @@ mod tests {
                 S::load2(&buf, 1, 2 * W + 3),
                 S::pow2_bits(S::add(x, S::splat(12_582_912.0)), 0x4B40_0000 - 127),
                 S::with_hsum(x, l, y),
+                S::sqrt(x),
+                S::ceil(x),
+                S::floor(x),
             ];
             let mut bits: Vec<u32> = vs
                 .iter()
