@@ -614,8 +614,15 @@ mod tests {
             }
             let (w, h) = (rng.random_range(8..200usize), rng.random_range(8..150usize));
             let f = rng.random_range(0.3..2.0f32) * w as f32;
-            let k = Intrinsics::new(f, f * rng.random_range(0.8..1.2f32), w as f32 / 2.0, h as f32 / 2.0, w, h)
-                .unwrap();
+            let k = Intrinsics::new(
+                f,
+                f * rng.random_range(0.8..1.2f32),
+                w as f32 / 2.0,
+                h as f32 / 2.0,
+                w,
+                h,
+            )
+            .unwrap();
             let pose = Pose::exp(&[
                 rng.random_range(-0.3..0.3),
                 rng.random_range(-0.3..0.3),
@@ -628,13 +635,21 @@ mod tests {
             let want: Vec<_> = (0..n).map(|i| bits(&project(&m, i, &cam))).collect();
             let mut got = vec![None; n];
             project_chunk_impl::<crate::render::simd::Portable>(&m, 0, &cam, &mut got);
-            assert_eq!(got.iter().map(bits).collect::<Vec<_>>(), want, "portable, round {round}");
+            assert_eq!(
+                got.iter().map(bits).collect::<Vec<_>>(),
+                want,
+                "portable, round {round}"
+            );
             #[cfg(target_arch = "x86_64")]
             if std::is_x86_feature_detected!("avx2") {
                 let mut got = vec![None; n];
                 // SAFETY: AVX2 checked above.
                 unsafe { project_chunk_avx2(&m, 0, &cam, &mut got) };
-                assert_eq!(got.iter().map(bits).collect::<Vec<_>>(), want, "AVX2, round {round}");
+                assert_eq!(
+                    got.iter().map(bits).collect::<Vec<_>>(),
+                    want,
+                    "AVX2, round {round}"
+                );
             }
             kept += want.iter().filter(|s| s.is_some()).count();
             culled += want.iter().filter(|s| s.is_none()).count();
