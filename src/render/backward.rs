@@ -10,7 +10,8 @@
 
 use super::bin::{TILE, TILE_PIXELS};
 use super::forward::{
-    FEAT_BLOCK, PREFETCH_AHEAD, PREFETCH_RECORDS, R_STRIDE, TileWins, prefetch, rec_row,
+    FEAT_BLOCK, PREFETCH_AHEAD, PREFETCH_RECORDS, R_STRIDE, TileWins, copy_short, fill_short,
+    prefetch, rec_row,
 };
 use super::simd::{self, Simd};
 use super::window::{
@@ -187,7 +188,7 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
         // The forward's windows of this splat (none: nothing to do).
         let wins = inp.wins.of(k);
         if wins.is_empty() {
-            o_rec.iter_mut().for_each(|v| *v = 0.0);
+            fill_short(o_rec, 0.0);
             continue;
         }
         let rec = rec_of(k);
@@ -250,7 +251,7 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
             (ws.on, ws.alpha, ws.e, ws.inv, ws.tk, ws.w) = (on, alpha, e, inv, tk, w);
         }
         if any == 0 {
-            o_rec.iter_mut().for_each(|v| *v = 0.0);
+            fill_short(o_rec, 0.0);
             continue;
         }
         for ws in &mut st[..nw] {
@@ -304,7 +305,8 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
             o_rec[q] = S::store(*dq).iter().sum();
         }
         for (dst, dv) in o_rec[G_FEAT..].chunks_mut(FEAT_BLOCK).zip(dfeat.as_ref()) {
-            dst.copy_from_slice(&S::store(*dv)[..dst.len()]);
+            let n = dst.len();
+            copy_short(dst, &S::store(*dv)[..n]);
         }
     }
     // Instances after the last contributor of every pixel get zeros.

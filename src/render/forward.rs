@@ -45,6 +45,42 @@ pub(crate) fn padded(n: usize) -> usize {
     n.div_ceil(FEAT_BLOCK).max(1) * FEAT_BLOCK
 }
 
+/// `dst.copy_from_slice(src)` for short slices of runtime length without a
+/// library call (at these lengths a `memcpy` call costs more than the
+/// copy): whole blocks of eight, then at most seven single elements.
+#[inline(always)]
+pub(crate) fn copy_short<T: Copy>(dst: &mut [T], src: &[T]) {
+    assert_eq!(dst.len(), src.len(), "copy_short: length mismatch");
+    let mut d = dst.chunks_exact_mut(8);
+    let mut s = src.chunks_exact(8);
+    for (a, b) in (&mut d).zip(&mut s) {
+        let a: &mut [T; 8] = a.try_into().expect("exact chunk");
+        *a = *<&[T; 8]>::try_from(b).expect("exact chunk");
+    }
+    let (dt, st) = (d.into_remainder(), s.remainder());
+    for j in 0..7 {
+        if j < dt.len() {
+            dt[j] = st[j];
+        }
+    }
+}
+
+/// `dst.fill(v)` for short slices, like [`copy_short`].
+#[inline(always)]
+pub(crate) fn fill_short<T: Copy>(dst: &mut [T], v: T) {
+    let mut d = dst.chunks_exact_mut(8);
+    for a in &mut d {
+        let a: &mut [T; 8] = a.try_into().expect("exact chunk");
+        *a = [v; 8];
+    }
+    let dt = d.into_remainder();
+    for j in 0..7 {
+        if j < dt.len() {
+            dt[j] = v;
+        }
+    }
+}
+
 /// `acc[j] += w · f[j]` over whole 8-channel blocks.
 #[inline(always)]
 pub(crate) fn axpy_blocks(acc: &mut [f32], w: f32, f: &[f32]) {
@@ -303,8 +339,6 @@ fn tile_kernel<S: Simd, const NB: usize>(
         // window, a branch-free loop in which the out-of-order core
         // overlaps the windows' long exp chains; then the blends, whose
         // data-dependent loop exits would otherwise cut that overlap.
-        let mut ns = 0;
-        let mut kept = [0u32; MAX_WINS];
         for (j, &packed) in wins[..nw].iter().enumerate() {
             let win = &Win::unpack(packed, oy);
             let (alpha, _) = alpha_win::<S>(&sp, &win_xy::<S>(&sp, ox, win));
@@ -327,11 +361,13 @@ fn tile_kernel<S: Simd, const NB: usize>(
             S::store2(&mut last, qa, qb, S::select(blend, kk, lr));
             bm[j] = S::movemask(blend);
             // The backward replays only windows that blended a pixel here
-            // (it would find every lane of the others inactive).
-            kept[ns] = packed;
-            ns += (bm[j] != 0) as usize;
+            // (it would find every lane of the others inactive). Nearly all
+            // do, so the branch predicts well; a push per window also
+            // avoids a library call for a short copy per splat.
+            if bm[j] != 0 {
+                out.wins.wins.push(packed);
+            }
         }
-        out.wins.wins.extend_from_slice(&kept[..ns]);
         out.wins.end.push(out.wins.wins.len() as u32);
         for (j, &packed) in wins[..nw].iter().enumerate() {
             let win = Win::unpack(packed, oy);

@@ -186,8 +186,11 @@ pub(crate) fn backward(
             for ly in 0..ny {
                 let src = (oy + ly) * w + ox;
                 let dst = ly * TILE;
-                sc.t_final[dst..dst + nx].copy_from_slice(&saved.final_t[src..src + nx]);
-                sc.last[dst..dst + nx].copy_from_slice(&saved.last[src..src + nx]);
+                forward::copy_short(
+                    &mut sc.t_final[dst..dst + nx],
+                    &saved.final_t[src..src + nx],
+                );
+                forward::copy_short(&mut sc.last[dst..dst + nx], &saved.last[src..src + nx]);
                 // Planar rows to the pixel-major tile buffer, one channel at
                 // a time (contiguous loads, stores into the cached tile).
                 let g = &mut sc.g[dst * nap..(dst + nx) * nap];

@@ -383,10 +383,10 @@ fn pack_features(
                 f[o] = 1.0;
             }
             if let Some(o) = layout.semantics {
-                f[o..o + c].copy_from_slice(&map.semantics[c * id..c * (id + 1)]);
+                forward::copy_short(&mut f[o..o + c], &map.semantics[c * id..c * (id + 1)]);
             }
             // The layout's features are exactly 0..nfeat.
-            f[nfeat..].fill(0.0);
+            forward::fill_short(&mut f[nfeat..], 0.0);
         });
     feats
 }

@@ -152,8 +152,8 @@ pub(crate) fn rasterize(
                 });
                 for ly in 0..ny {
                     let src = ly * TILE;
-                    task.rows[ly][lx..lx + nx].copy_from_slice(&to.t[src..src + nx]);
-                    task.last[ly][lx..lx + nx].copy_from_slice(&to.last[src..src + nx]);
+                    forward::copy_short(&mut task.rows[ly][lx..lx + nx], &to.t[src..src + nx]);
+                    forward::copy_short(&mut task.last[ly][lx..lx + nx], &to.last[src..src + nx]);
                     // Pixel-major accumulator to planar rows, one channel at
                     // a time (contiguous stores, loads from the cached tile).
                     let px = &to.acc[src * nfp..(src + nx) * nfp];

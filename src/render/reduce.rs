@@ -206,7 +206,7 @@ pub(crate) fn reduce(
                     p.zero(next..i, (km, ks, kq, c));
                     next = i + 1;
                     p.means[km * i..km * (i + 1)].copy_from_slice(&g.mean);
-                    p.scales[ks * i..ks * (i + 1)].copy_from_slice(&g.log_scale[..ks]);
+                    forward::copy_short(&mut p.scales[ks * i..ks * (i + 1)], &g.log_scale[..ks]);
                     p.quats[kq * i..kq * (i + 1)].copy_from_slice(&g.quat);
                     p.opac[i] = g.opacity_logit;
                     // Feature gradients of the active channels, zeros elsewhere.
@@ -214,12 +214,12 @@ pub(crate) fn reduce(
                         &mut p.colors[3 * i..3 * (i + 1)],
                         &mut p.sem[c * i..c * (i + 1)],
                     );
-                    col.fill(0.0);
-                    sem.fill(0.0);
+                    forward::fill_short(col, 0.0);
+                    forward::fill_short(sem, 0.0);
                     for g in &segs {
                         let v = &sum[G_FEAT + g.src..G_FEAT + g.src + g.len];
                         let row = if g.color { &mut *col } else { &mut *sem };
-                        row[g.dst..g.dst + g.len].copy_from_slice(v);
+                        forward::copy_short(&mut row[g.dst..g.dst + g.len], v);
                     }
                 }
                 if want_pose {
@@ -258,7 +258,7 @@ fn splat_grad(
     let nvis = rank_of.len();
     let rank = rank_of[pos] as usize;
     let id = inp.ids[pos] as usize;
-    sum.iter_mut().for_each(|v| *v = 0.0);
+    forward::fill_short(sum, 0.0);
     // Instances are scattered over the tiles' buffers: fetch a later
     // splat's records ahead so the misses overlap.
     let ahead = rank_of[(pos + forward::PREFETCH_AHEAD).min(nvis - 1)] as usize;
