@@ -335,14 +335,14 @@ fn project8<S: super::simd::Simd>(
     let j1 = [z0, S::div(c(cam.fy), z), S::div(S::mul(c(-cam.fy), uy), z)];
     // diag(s²) · j, column by column as glam's Mat3 · Vec3.
     let cov = [[s2, z0, z0], [z0, s2, z0], [z0, z0, s2]];
-    let mat_vec = |j: &[S::V; 3]| -> [S::V; 3] {
-        std::array::from_fn(|e| {
-            S::add(
-                S::add(S::mul(cov[0][e], j[0]), S::mul(cov[1][e], j[1])),
-                S::mul(cov[2][e], j[2]),
-            )
-        })
+    // (No array::from_fn: its closure would not be compiled for AVX2.)
+    let row_e = |e: usize, j: &[S::V; 3]| {
+        S::add(
+            S::add(S::mul(cov[0][e], j[0]), S::mul(cov[1][e], j[1])),
+            S::mul(cov[2][e], j[2]),
+        )
     };
+    let mat_vec = |j: &[S::V; 3]| -> [S::V; 3] { [row_e(0, j), row_e(1, j), row_e(2, j)] };
     let dot = |u: &[S::V; 3], v: &[S::V; 3]| {
         S::add(
             S::add(S::mul(u[0], v[0]), S::mul(u[1], v[1])),
