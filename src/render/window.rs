@@ -168,10 +168,9 @@ pub(crate) const HALF: usize = LANES / 2;
 
 /// One window of [`LANES`] pixels of a splat: lanes `0..HALF` are tile-local
 /// columns `ca..` of image row `ya`, lanes `HALF..` columns `cb..` of row
-/// `yb`. A plain window is `HALF` + `HALF` consecutive pixels of one row; two
-/// narrow rows of a small splat share one window (half each) instead of
-/// taking one mostly idle window each. Which pixels share a window never
-/// changes a pixel's result: each is decided on its own.
+/// `yb`. [`windows`] makes the halves start at multiples of `HALF` and pairs
+/// consecutive halves, of one row or of two. Which pixels share a window
+/// never changes a pixel's result: each is decided on its own.
 #[derive(Clone, Copy)]
 pub(crate) struct Win {
     pub ca: usize,
@@ -181,6 +180,7 @@ pub(crate) struct Win {
 }
 
 impl Win {
+    /// `LANES` consecutive pixels of row `y` from column `c`.
     #[inline(always)]
     pub fn row(c: usize, y: usize) -> Self {
         Self {
@@ -337,7 +337,7 @@ mod tests {
     use super::*;
 
     /// The windows of a splat cover every pixel its exact α test keeps
-    /// (so the 0.25 px column margin and the row pairing lose nothing), and
+    /// (so the 0.25 px column margin and the half alignment lose nothing), and
     /// no pixel twice (which would blend it twice).
     #[test]
     fn windows_cover_every_kept_pixel_once() {
