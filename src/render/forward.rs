@@ -108,46 +108,43 @@ pub(crate) const PREFETCH_AHEAD: usize = 4;
 /// the record is in cache when the feature prefetch above reads its row.
 pub(crate) const PREFETCH_RECORDS: usize = 4 * PREFETCH_AHEAD;
 
-/// Asks the CPU to start loading `s` into cache (a hint: no effect on
-/// results, a no-op off x86-64).
+/// Prefetch targets: the values of x86's `_MM_HINT_T0` (level 1) and
+/// `_MM_HINT_T1` (level 2).
+const TO_L1: i32 = 3;
+const TO_L2: i32 = 2;
+#[cfg(target_arch = "x86_64")]
+const _: () =
+    assert!(TO_L1 == std::arch::x86_64::_MM_HINT_T0 && TO_L2 == std::arch::x86_64::_MM_HINT_T1);
+
+/// Asks the CPU to start loading `s` into the cache level `HINT` names (a
+/// hint: no effect on results, a no-op off x86-64).
 #[inline(always)]
-pub(crate) fn prefetch(s: &[f32]) {
+fn prefetch_to<const HINT: i32, T>(s: &[T]) {
     #[cfg(target_arch = "x86_64")]
     {
-        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
         // One hint per 64-byte line, plus the last element's line.
-        for j in (0..s.len()).step_by(16).chain(s.len().checked_sub(1)) {
+        let step = (64 / std::mem::size_of::<T>().max(1)).max(1);
+        for j in (0..s.len()).step_by(step).chain(s.len().checked_sub(1)) {
             // SAFETY: prefetching never faults; the address is in bounds.
-            unsafe { _mm_prefetch::<_MM_HINT_T0>(s.as_ptr().add(j) as *const i8) };
+            unsafe { std::arch::x86_64::_mm_prefetch::<HINT>(s.as_ptr().add(j) as *const i8) };
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = s;
 }
 
-/// Asks the CPU to start loading `s` into the level-2 cache (a hint, like
-/// [`prefetch`]): for data needed only after a long computation, without
-/// pushing that computation's working set out of the level-1 cache.
+/// Asks the CPU to start loading `s` into the level-1 cache.
+#[inline(always)]
+pub(crate) fn prefetch(s: &[f32]) {
+    prefetch_to::<TO_L1, f32>(s)
+}
+
+/// Asks the CPU to start loading `s` into the level-2 cache: for data
+/// needed only after a long computation, without pushing that
+/// computation's working set out of the level-1 cache.
 #[inline(always)]
 pub(crate) fn prefetch_l2<T>(s: &[T]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_MM_HINT_T1, _mm_prefetch};
-        let bytes = std::mem::size_of_val(s);
-        let p = s.as_ptr() as *const i8;
-        let mut off = 0;
-        while off < bytes {
-            // SAFETY: prefetching never faults; the address is in bounds.
-            unsafe { _mm_prefetch::<_MM_HINT_T1>(p.wrapping_add(off)) };
-            off += 64;
-        }
-        if bytes > 0 {
-            // The last element's line (the slice need not start on a line).
-            unsafe { _mm_prefetch::<_MM_HINT_T1>(p.wrapping_add(bytes - 1)) };
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = s;
+    prefetch_to::<TO_L2, T>(s)
 }
 
 /// Output of one tile: `acc[p * nfp + ch]` (pixel-major, padded channels),

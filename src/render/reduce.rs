@@ -136,6 +136,16 @@ pub(crate) fn reduce(
         rank_of[pos as usize] = rank as u32;
     }
     let segs = segments(l, inp.feat_idx);
+    // Rows the runs fill completely need no zeros first (the usual case:
+    // every channel has an upstream gradient). The runs are disjoint.
+    let covers = |color: bool, n: usize| {
+        segs.iter()
+            .filter(|g| g.color == color)
+            .map(|g| g.len)
+            .sum::<usize>()
+            == n
+    };
+    let (col_full, sem_full) = (covers(true, 3), covers(false, c));
     // The depth channels among the active ones (position, is depth²), in
     // channel order: their gradients reach z.
     let zch: Vec<(usize, bool)> = (inp.feat_idx.iter().enumerate())
@@ -214,8 +224,12 @@ pub(crate) fn reduce(
                         &mut p.colors[3 * i..3 * (i + 1)],
                         &mut p.sem[c * i..c * (i + 1)],
                     );
-                    forward::fill_short(col, 0.0);
-                    forward::fill_short(sem, 0.0);
+                    if !col_full {
+                        forward::fill_short(col, 0.0);
+                    }
+                    if !sem_full {
+                        forward::fill_short(sem, 0.0);
+                    }
                     for g in &segs {
                         let v = &sum[G_FEAT + g.src..G_FEAT + g.src + g.len];
                         let row = if g.color { &mut *col } else { &mut *sem };
