@@ -11,8 +11,7 @@ use super::bin::{TILE, TILE_PIXELS};
 use super::simd::Level;
 use super::simd::{self, Simd};
 use super::window::{
-    HALF, LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, T_MIN, Win, alpha_win, win_xy,
-    windows,
+    LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, T_MIN, Win, alpha_win, win_xy, windows,
 };
 
 /// Record layout of a packed splat (f32 each; one record per visible splat,
@@ -291,9 +290,11 @@ fn tile_kernel<S: Simd, const NB: usize>(
     }
     let mut blends = 0u64;
     let mut wins = [0u32; MAX_WINS];
-    // Per window of the current splat: weights and blended-lane bits.
-    let mut wv = [[0.0f32; LANES]; MAX_WINS];
-    let mut bm = [0u32; MAX_WINS];
+    // The current splat's blends, packed: weight and tile pixel index (as
+    // `u32` bits), one slot per blended pixel (plus room for the last
+    // window's unspecified tail, see [`Simd::compress`]).
+    let mut bw = [0.0f32; MAX_WINS * LANES + LANES];
+    let mut bp = [0.0f32; MAX_WINS * LANES + LANES];
     let nrec = inst.len();
     let rec_of = |k: usize| {
         let r = inst[k] as usize * R_STRIDE;
@@ -331,12 +332,14 @@ fn tile_kernel<S: Simd, const NB: usize>(
         let kk = (k + 1) as f32;
         let nw = windows(&span, &sp, ox, oy, y0, y1, &mut wins);
         let (one, tmin, zero, kk) = (S::splat(1.0), S::splat(T_MIN), S::zero(), S::splat(kk));
-        // Two passes over the splat's windows (disjoint pixels, so the
-        // order of the updates changes nothing): first α and T of every
-        // window, a branch-free loop in which the out-of-order core
-        // overlaps the windows' long exp chains; then the blends, whose
-        // data-dependent loop exits would otherwise cut that overlap.
-        for (j, &packed) in wins[..nw].iter().enumerate() {
+        // Two passes (disjoint pixels, so the order of the updates changes
+        // nothing): first α and T of every window, a branch-free loop in
+        // which the out-of-order core overlaps the windows' long exp
+        // chains, packing the blended pixels into one list; then one loop
+        // over that list (one unpredictable loop exit per splat instead of
+        // one per window).
+        let mut nb = 0;
+        for &packed in &wins[..nw] {
             let win = &Win::unpack(packed, oy);
             let (alpha, _) = alpha_win::<S>(&sp, &win_xy::<S>(&sp, ox, win));
             let (qa, qb) = win.q(oy);
@@ -350,45 +353,39 @@ fn tile_kernel<S: Simd, const NB: usize>(
             let hit = S::gt(w, zero);
             let stop = S::andnot(keep, hit);
             let blend = S::and(hit, keep);
-            wv[j] = S::store(S::and(w, keep));
             S::store2(&mut t, qa, qb, S::and(nt, keep));
             let sr = S::load2(&t_stop, qa, qb);
             S::store2(&mut t_stop, qa, qb, S::select(stop, tt, sr));
             let lr = S::load2(&last, qa, qb);
             S::store2(&mut last, qa, qb, S::select(blend, kk, lr));
-            bm[j] = S::movemask(blend);
+            let m = S::movemask(blend);
+            let [b0, b1] = win.pixel_bases(oy);
+            S::compress(w, m, &mut bw, nb);
+            S::compress(S::index_halves(b0 as u32, b1 as u32, 1), m, &mut bp, nb);
+            nb += m.count_ones() as usize;
             // The backward replays only windows that blended a pixel here
             // (it would find every lane of the others inactive). Nearly all
             // do, so the branch predicts well; a push per window also
             // avoids a library call for a short copy per splat.
-            if bm[j] != 0 {
+            if m != 0 {
                 out.wins.wins.push(packed);
             }
         }
         out.wins.end.push(out.wins.wins.len() as u32);
-        for (j, &packed) in wins[..nw].iter().enumerate() {
-            let win = Win::unpack(packed, oy);
-            let mut mask = bm[j];
-            blends += mask.count_ones() as u64;
-            let wrow = &wv[j];
-            // Per blended pixel, its channels are contiguous: a few full
-            // vectors per blend instead of one mostly idle lane vector per
-            // channel (splats are small, so most lanes of a window are off).
-            let base = win.pixel_bases(oy);
-            while mask != 0 {
-                let l = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                // Blended pixels are inside the tile (padding has T = 0).
-                let p = base[l / HALF].wrapping_add(l);
-                let w = wrow[l];
-                if NB == 0 {
-                    axpy_blocks(&mut acc[p * nfp..(p + 1) * nfp], w, feat);
-                } else {
-                    let a = &mut acc[p * NB * FEAT_BLOCK..(p + 1) * NB * FEAT_BLOCK];
-                    for (ab, fb) in a.chunks_exact_mut(FEAT_BLOCK).zip(&fr) {
-                        for j in 0..FEAT_BLOCK {
-                            ab[j] += w * fb[j];
-                        }
+        blends += nb as u64;
+        // Per blended pixel, its channels are contiguous: a few full vectors
+        // per blend instead of one mostly idle lane vector per channel
+        // (splats are small, so most lanes of a window are off). Blended
+        // pixels are inside the tile (padding has T = 0).
+        for (&w, &pb) in bw[..nb].iter().zip(&bp[..nb]) {
+            let p = pb.to_bits() as usize;
+            if NB == 0 {
+                axpy_blocks(&mut acc[p * nfp..(p + 1) * nfp], w, feat);
+            } else {
+                let a = &mut acc[p * NB * FEAT_BLOCK..(p + 1) * NB * FEAT_BLOCK];
+                for (ab, fb) in a.chunks_exact_mut(FEAT_BLOCK).zip(&fr) {
+                    for j in 0..FEAT_BLOCK {
+                        ab[j] += w * fb[j];
                     }
                 }
             }

@@ -93,7 +93,38 @@ pub(crate) trait Simd: Copy {
     fn sqrt(a: Self::V) -> Self::V;
     fn ceil(a: Self::V) -> Self::V;
     fn floor(a: Self::V) -> Self::V;
+    /// Lane `l` holds the bits `base + l · step` (wrapping), `base` = `a`
+    /// for lanes `0..4` and `b` for lanes `4..8`: per-lane integer indices
+    /// carried in float lanes (moved, never used in arithmetic).
+    fn index_halves(a: u32, b: u32, step: u32) -> Self::V;
+    /// The lanes of `v` whose bit is set in `m` (bits `0..8`), in lane
+    /// order, stored to `out[at..]`; `out[at..at + 8]` must exist, and the
+    /// values after the `m.count_ones()` selected ones are unspecified.
+    /// Branch-free, so a loop over the packed lanes replaces a loop over
+    /// mask bits whose exit the CPU cannot predict.
+    fn compress(v: Self::V, m: u32, out: &mut [f32], at: usize);
 }
+
+/// Per 8-bit lane mask, the indices of its set bits in order, one byte each
+/// (unused bytes 0): the permutation [`Simd::compress`] applies.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+static COMPRESS_LUT: [u64; 256] = {
+    let mut t = [0u64; 256];
+    let mut m = 0;
+    while m < 256 {
+        let (mut l, mut n, mut v) = (0, 0, 0u64);
+        while l < W {
+            if m >> l & 1 == 1 {
+                v |= (l as u64) << (8 * n);
+                n += 1;
+            }
+            l += 1;
+        }
+        t[m] = v;
+        m += 1;
+    }
+    t
+};
 
 /// Plain arrays; the compiler vectorises what it can.
 #[derive(Clone, Copy)]
@@ -225,6 +256,23 @@ impl Simd for Portable {
     #[inline(always)]
     fn floor(a: Self::V) -> Self::V {
         a.map(f32::floor)
+    }
+    #[inline(always)]
+    fn index_halves(a: u32, b: u32, step: u32) -> Self::V {
+        std::array::from_fn(|l| {
+            let base = if l < W / 2 { a } else { b };
+            f32::from_bits(base.wrapping_add(l as u32 * step))
+        })
+    }
+    #[inline(always)]
+    fn compress(v: Self::V, m: u32, out: &mut [f32], at: usize) {
+        let out = &mut out[at..at + W];
+        let mut n = 0;
+        for (l, &x) in v.iter().enumerate() {
+            out[n] = x;
+            // At most `l` lanes precede lane `l`, so `n` stays below `W`.
+            n += (m >> l & 1) as usize;
+        }
     }
 }
 
@@ -388,6 +436,24 @@ mod avx {
         fn floor(a: Self::V) -> Self::V {
             unsafe { _mm256_round_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(a) }
         }
+        #[inline(always)]
+        fn index_halves(a: u32, b: u32, step: u32) -> Self::V {
+            unsafe {
+                let base = _mm256_set_m128i(_mm_set1_epi32(b as i32), _mm_set1_epi32(a as i32));
+                let s = step as i32;
+                let iota = _mm256_setr_epi32(0, s, 2 * s, 3 * s, 4 * s, 5 * s, 6 * s, 7 * s);
+                _mm256_castsi256_ps(_mm256_add_epi32(base, iota))
+            }
+        }
+        #[inline(always)]
+        fn compress(v: Self::V, m: u32, out: &mut [f32], at: usize) {
+            let out = &mut out[at..at + W];
+            let perm = super::COMPRESS_LUT[(m & 0xff) as usize];
+            unsafe {
+                let idx = _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(perm as i64));
+                _mm256_storeu_ps(out.as_mut_ptr(), _mm256_permutevar8x32_ps(v, idx));
+            }
+        }
     }
 }
 
@@ -422,6 +488,39 @@ mod tests {
         );
         assert_eq!(a.1.map(f32::to_bits), b.1.map(f32::to_bits));
         assert!(a.0.iter().any(|&v| v != 0.0));
+    }
+
+    /// `compress` keeps exactly the selected lanes, in lane order, for every
+    /// mask (the AVX2 table included).
+    #[test]
+    fn compress_selects_lanes_in_order() {
+        fn check<S: Simd>() {
+            let v = S::index_halves(100, 100, 1);
+            for m in 0..256u32 {
+                let mut out = [f32::NAN; 2 * W];
+                S::compress(v, m, &mut out, 5);
+                let got: Vec<u32> = out[5..5 + m.count_ones() as usize]
+                    .iter()
+                    .map(|x| x.to_bits())
+                    .collect();
+                let want: Vec<u32> = (0..W as u32)
+                    .filter(|l| m >> l & 1 == 1)
+                    .map(|l| 100 + l)
+                    .collect();
+                assert_eq!(got, want, "mask {m:#010b}");
+                assert!(out[..5].iter().all(|x| x.is_nan()), "wrote before `at`");
+            }
+        }
+        check::<Portable>();
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            #[target_feature(enable = "avx2")]
+            unsafe fn on_avx() {
+                check::<Avx>()
+            }
+            // SAFETY: AVX2 checked above.
+            unsafe { on_avx() }
+        }
     }
 
     /// Every operation of the two backends gives the same bits, on values
@@ -471,6 +570,17 @@ mod tests {
                 .collect();
             bits.push(S::movemask(m));
             bits.push(S::hsum(y).to_bits());
+            // Compress every mask of a pattern that varies with the case:
+            // the selected lanes, in order (the tail is unspecified).
+            for mm in [S::movemask(m), (l * 37 + 11) as u32 & 0xff, 0xff, 0] {
+                let mut out = [0.0f32; W + 3];
+                S::compress(x, mm, &mut out, 3);
+                let n = mm.count_ones() as usize;
+                bits.extend(out[3..3 + n].iter().map(|v| v.to_bits()));
+                let idx = S::index_halves(l as u32 * 5, u32::MAX - 2, 0x1_0001);
+                S::compress(idx, mm, &mut out, 0);
+                bits.extend(out[..n].iter().map(|v| v.to_bits()));
+            }
             bits.extend(buf.map(f32::to_bits));
             bits
         }
