@@ -264,21 +264,37 @@ pub(crate) fn windows(
     wins: &mut [u32; MAX_WINS],
 ) -> usize {
     let (c0s, c1s, oks) = span.cols_tile(s, ox, oy);
+    // Per row, on lane arrays (so it vectorises): its first half as
+    // `column | row << 8` and its half count (0 for a rejected row). For a
+    // kept row the columns are integers in 0..TILE, so every value below
+    // is an exact small integer, read out of the float's bits (adding
+    // 2²³ puts it in the low mantissa bits). A rejected row's first half
+    // may be any bits: its four slots are written but never counted.
+    const INT_MAGIC: f32 = 8_388_608.0;
+    const INT_BITS: u32 = 0x4B00_0000;
+    let mut first = [0u32; TILE];
+    let mut count = [0u32; TILE];
+    for r in 0..TILE {
+        let h0 = (c0s[r] * 0.25).floor().min((TILE / HALF - 1) as f32);
+        let h1 = (c1s[r] * 0.25).floor();
+        let cnt = if oks[r] { h1 - h0 + 1.0 } else { 0.0 };
+        let word = h0 * HALF as f32 + (r * 256) as f32;
+        first[r] = (word + INT_MAGIC).to_bits().wrapping_sub(INT_BITS);
+        count[r] = (cnt + INT_MAGIC).to_bits().wrapping_sub(INT_BITS);
+    }
     // Halves as `column | row << 8`; four slots per row are always written
-    // and the count only advances over the row's real ones.
+    // (one 8-byte pattern: the first half and the next three) and the
+    // count only advances over the row's real ones.
     let mut halves = [0u16; 2 * MAX_WINS + HALF];
     let mut n = 0;
-    for y in y0..=y1 {
-        let r = y - oy;
-        // Integer-valued and within the tile for a kept row; a rejected
-        // row's values are masked out.
-        let h0 = (c0s[r] as usize / HALF).min(TILE / HALF - 1);
-        let h1 = c1s[r] as usize / HALF;
-        let cnt = (h1 + 1).wrapping_sub(h0) & 0usize.wrapping_sub(oks[r] as usize);
-        for i in 0..HALF {
-            halves[n + i] = (((h0 + i) * HALF) | (r << 8)) as u16;
+    for r in y0 - oy..=y1 - oy {
+        let pat = u64::from(first[r] & 0xffff)
+            .wrapping_mul(0x0001_0001_0001_0001)
+            .wrapping_add(0x000C_0008_0004_0000);
+        for (i, h) in halves[n..n + HALF].iter_mut().enumerate() {
+            *h = (pat >> (16 * i)) as u16;
         }
-        n += cnt;
+        n += count[r] as usize;
     }
     // The partner of an odd last half: row 0, first padding column.
     halves[n] = TILE as u16;
