@@ -15,7 +15,7 @@ use super::forward::{
 };
 use super::simd::{self, Simd};
 use super::window::{
-    ALPHA_MAX, HALF, MAX_WINS, PADDED_PIXELS, ROW, SplatRec, Win, alpha_win, win_xy,
+    ALPHA_MAX, HALF, LANES, MAX_WINS, PADDED_PIXELS, ROW, SplatRec, Win, alpha_win, win_xy,
 };
 
 /// Gradient record of one splat instance: ∂L/∂(px, py, Qa, Qb, Qc, o), then
@@ -101,11 +101,10 @@ struct WinState<V> {
     mask: u32,
     alpha: V,
     e: V,
-    /// 1 / (1 − α), T before the splat, the blend weight, G·f.
+    /// 1 / (1 − α), T before the splat, the blend weight.
     inv: V,
     tk: V,
     w: V,
-    gf: V,
 }
 
 impl<V: Copy> WinState<V> {
@@ -119,7 +118,6 @@ impl<V: Copy> WinState<V> {
             inv: z,
             tk: z,
             w: z,
-            gf: z,
         }
     }
 }
@@ -177,6 +175,12 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
     let mut dfeat = B::filled(nb, S::zero());
     let c = S::splat;
     let mut st = [WinState::<S::V>::new(S::zero()); MAX_WINS];
+    // The current splat's active pixels, packed (see [`Simd::compress`]):
+    // blend weight, and tile pixel index | padded state index << 16 (as
+    // `u32` bits); and G·f per padded pixel, read back per window.
+    let mut bw = [0.0f32; MAX_WINS * LANES + LANES];
+    let mut bpq = [0.0f32; MAX_WINS * LANES + LANES];
+    let mut gfp = [0.0f32; PADDED_PIXELS];
     for k in (0..kmax).rev() {
         // The records go to a buffer of tens of MB that is not in cache:
         // fetch an earlier splat's record ahead so the stores do not wait.
@@ -228,7 +232,7 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
         // loop exit. (The forward saved only the windows in which this
         // splat blended a pixel.)
         let nw = wins.len();
-        let mut any = 0u32;
+        let mut nb = 0;
         for (ws, &packed) in st.iter_mut().zip(wins) {
             let win = Win::unpack(packed, oy);
             let (q0, q1) = win.q(oy);
@@ -247,44 +251,50 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
             S::store2(&mut t, q0, q1, S::select(on, tk, tr));
             let w = S::and(S::mul(alpha, tk), on);
             ws.mask = S::movemask(on);
-            any |= ws.mask;
             (ws.on, ws.alpha, ws.e, ws.inv, ws.tk, ws.w) = (on, alpha, e, inv, tk, w);
+            // A second half follows the first in (row, column) order, so
+            // both of its bases are at least `HALF`: no borrow between the
+            // two 16-bit fields.
+            let [p0, p1] = win.pixel_bases(oy);
+            let pq = S::index_halves(
+                (p0 | q0 << 16) as u32,
+                (p1 | (q1 - HALF) << 16) as u32,
+                0x1_0001,
+            );
+            S::compress(w, ws.mask, &mut bw, nb);
+            S::compress(pq, ws.mask, &mut bpq, nb);
+            nb += ws.mask.count_ones() as usize;
         }
-        if any == 0 {
+        if nb == 0 {
             fill_short(o_rec, 0.0);
             continue;
         }
-        for ws in &mut st[..nw] {
-            // Per active pixel, one pass over its contiguous channels:
-            // G·f for ∂L/∂α and w·G for ∂L/∂f (inactive lanes keep gf = 0).
-            let mut mask = ws.mask;
-            let wrow = S::store(ws.w);
-            let mut gf = S::zero();
-            let base = ws.win.pixel_bases(oy);
-            while mask != 0 {
-                let l = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                let p = base[l / HALF].wrapping_add(l);
-                let w = S::splat(wrow[l]);
-                let gp = &g[p * nap..(p + 1) * nap];
-                let (fb, db) = (fa.as_ref(), dfeat.as_mut());
-                let mut s8 = S::zero();
-                for (b, (fv, dv)) in fb.iter().zip(db.iter_mut()).enumerate() {
-                    let gb: &[f32; FEAT_BLOCK] =
-                        gp[b * FEAT_BLOCK..(b + 1) * FEAT_BLOCK].try_into().unwrap();
-                    let gv = S::load(gb);
-                    s8 = S::add(s8, S::mul(gv, *fv));
-                    *dv = S::add(*dv, S::mul(w, gv));
-                }
-                gf = S::with_hsum(gf, l, s8);
+        // Per active pixel, one pass over its contiguous channels: G·f for
+        // ∂L/∂α and w·G for ∂L/∂f, in window order and lane order within a
+        // window (the order of the ∂L/∂f sums).
+        for (&wl, &pq) in bw[..nb].iter().zip(&bpq[..nb]) {
+            let pq = pq.to_bits() as usize;
+            let (p, q) = (pq & 0xffff, pq >> 16);
+            let w = S::splat(wl);
+            let gp = &g[p * nap..(p + 1) * nap];
+            let (fb, db) = (fa.as_ref(), dfeat.as_mut());
+            let mut s8 = S::zero();
+            for (b, (fv, dv)) in fb.iter().zip(db.iter_mut()).enumerate() {
+                let gb: &[f32; FEAT_BLOCK] =
+                    gp[b * FEAT_BLOCK..(b + 1) * FEAT_BLOCK].try_into().unwrap();
+                let gv = S::load(gb);
+                s8 = S::add(s8, S::mul(gv, *fv));
+                *dv = S::add(*dv, S::mul(w, gv));
             }
-            ws.gf = gf;
+            gfp[q] = S::hsum(s8);
         }
         for ws in &st[..nw] {
             let (q0, q1) = ws.win.q(oy);
             let xy = win_xy::<S>(&sp, ox, &ws.win);
             let (dx, dy) = (xy.dx, xy.dy);
-            let (alpha, e, gf) = (ws.alpha, ws.e, ws.gf);
+            let (alpha, e) = (ws.alpha, ws.e);
+            // Inactive lanes read stale (or never written) values: masked.
+            let gf = S::and(ws.on, S::load2(&gfp, q0, q1));
             let gsr = S::load2(&gs, q0, q1);
             let da = S::sub(S::mul(ws.tk, gf), S::mul(gsr, ws.inv));
             // No gradient through the 0.99 clamp.

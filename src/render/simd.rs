@@ -54,10 +54,6 @@ pub(crate) trait Simd: Copy {
     fn mul(a: Self::V, b: Self::V) -> Self::V;
     /// `((v0 + v4) + (v2 + v6)) + ((v1 + v5) + (v3 + v7))`.
     fn hsum(v: Self::V) -> f32;
-    /// `acc` with lane `l` (< 8) replaced by [`Simd::hsum`]`(v)`, without a
-    /// trip through memory (eight scalar stores then a vector load stall
-    /// the store forwarding).
-    fn with_hsum(acc: Self::V, l: usize, v: Self::V) -> Self::V;
     fn sub(a: Self::V, b: Self::V) -> Self::V;
     fn div(a: Self::V, b: Self::V) -> Self::V;
     /// `a < b ? a : b` per lane (x86 `minps`: `b` when either is NaN).
@@ -159,12 +155,6 @@ impl Simd for Portable {
     #[inline(always)]
     fn hsum(v: Self::V) -> f32 {
         ((v[0] + v[4]) + (v[2] + v[6])) + ((v[1] + v[5]) + (v[3] + v[7]))
-    }
-    #[inline(always)]
-    fn with_hsum(acc: Self::V, l: usize, v: Self::V) -> Self::V {
-        let mut r = acc;
-        r[l] = Self::hsum(v);
-        r
     }
     #[inline(always)]
     fn sub(a: Self::V, b: Self::V) -> Self::V {
@@ -331,21 +321,6 @@ mod avx {
                 // ((v0 + v4) + (v2 + v6), (v1 + v5) + (v3 + v7), ..)
                 let h2 = _mm_add_ps(h, _mm_movehl_ps(h, h));
                 _mm_cvtss_f32(_mm_add_ss(h2, _mm_movehdup_ps(h2)))
-            }
-        }
-        #[inline(always)]
-        fn with_hsum(acc: Self::V, l: usize, v: Self::V) -> Self::V {
-            unsafe {
-                // The tree of `hsum` in every lane: each step adds lane
-                // pairs in both orders, and IEEE addition is commutative.
-                let h = _mm256_add_ps(v, _mm256_permute2f128_ps::<1>(v, v));
-                let h = _mm256_add_ps(h, _mm256_permute_ps::<0b01_00_11_10>(h));
-                let h = _mm256_add_ps(h, _mm256_permute_ps::<0b10_11_00_01>(h));
-                let lane = _mm256_cmpeq_epi32(
-                    _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
-                    _mm256_set1_epi32(l as i32),
-                );
-                _mm256_blendv_ps(acc, h, _mm256_castsi256_ps(lane))
             }
         }
         #[inline(always)]
@@ -559,7 +534,6 @@ mod tests {
                 S::halves(a[1], b[2]),
                 S::load2(&buf, 1, 2 * W + 3),
                 S::pow2_bits(S::add(x, S::splat(12_582_912.0)), 0x4B40_0000 - 127),
-                S::with_hsum(x, l, y),
                 S::sqrt(x),
                 S::ceil(x),
                 S::floor(x),
