@@ -311,9 +311,10 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
             d[4] = S::add(d[4], S::mul(S::mul(half_ds, dy), dy));
             d[5] = S::add(d[5], S::mul(e, da));
         }
-        for (q, dq) in d.iter().enumerate() {
-            o_rec[q] = S::store(*dq).iter().sum();
-        }
+        // The six sums at once (each left to right over its lanes).
+        let z = S::zero();
+        let sums = S::store(S::lane_sums([d[0], d[1], d[2], d[3], d[4], d[5], z, z]));
+        o_rec[..G_FEAT].copy_from_slice(&sums[..G_FEAT]);
         for (dst, dv) in o_rec[G_FEAT..].chunks_mut(FEAT_BLOCK).zip(dfeat.as_ref()) {
             let n = dst.len();
             copy_short(dst, &S::store(*dv)[..n]);

@@ -99,6 +99,11 @@ pub(crate) trait Simd: Copy {
     /// Branch-free, so a loop over the packed lanes replaces a loop over
     /// mask bits whose exit the CPU cannot predict.
     fn compress(v: Self::V, m: u32, out: &mut [f32], at: usize);
+    /// Lane `j` = the lanes of `v[j]` summed left to right,
+    /// `((v[j][0] + v[j][1]) + v[j][2]) + … + v[j][7]` (what
+    /// `iter().sum()` over the stored lanes gives), for eight vectors at
+    /// once: a transpose, then seven vector additions.
+    fn lane_sums(v: [Self::V; W]) -> Self::V;
 }
 
 /// Per 8-bit lane mask, the indices of its set bits in order, one byte each
@@ -263,6 +268,16 @@ impl Simd for Portable {
             // At most `l` lanes precede lane `l`, so `n` stays below `W`.
             n += (m >> l & 1) as usize;
         }
+    }
+    #[inline(always)]
+    fn lane_sums(v: [Self::V; W]) -> Self::V {
+        std::array::from_fn(|j| {
+            let mut s = v[j][0];
+            for &x in &v[j][1..] {
+                s += x;
+            }
+            s
+        })
     }
 }
 
@@ -429,6 +444,50 @@ mod avx {
                 _mm256_storeu_ps(out.as_mut_ptr(), _mm256_permutevar8x32_ps(v, idx));
             }
         }
+        #[inline(always)]
+        fn lane_sums(v: [Self::V; W]) -> Self::V {
+            unsafe {
+                // 8×8 transpose: `col[i]` lane `j` = `v[j]` lane `i`.
+                // (Written out: a closure would not inherit the caller's AVX2
+                // target feature and would compile to calls.)
+                let t = [
+                    _mm256_unpacklo_ps(v[0], v[1]),
+                    _mm256_unpackhi_ps(v[0], v[1]),
+                    _mm256_unpacklo_ps(v[2], v[3]),
+                    _mm256_unpackhi_ps(v[2], v[3]),
+                    _mm256_unpacklo_ps(v[4], v[5]),
+                    _mm256_unpackhi_ps(v[4], v[5]),
+                    _mm256_unpacklo_ps(v[6], v[7]),
+                    _mm256_unpackhi_ps(v[6], v[7]),
+                ];
+                // Per 128-bit half: rows 0..4 (or 4..8) of column i (or i + 4).
+                let s = [
+                    _mm256_shuffle_ps::<0x44>(t[0], t[2]),
+                    _mm256_shuffle_ps::<0xEE>(t[0], t[2]),
+                    _mm256_shuffle_ps::<0x44>(t[1], t[3]),
+                    _mm256_shuffle_ps::<0xEE>(t[1], t[3]),
+                    _mm256_shuffle_ps::<0x44>(t[4], t[6]),
+                    _mm256_shuffle_ps::<0xEE>(t[4], t[6]),
+                    _mm256_shuffle_ps::<0x44>(t[5], t[7]),
+                    _mm256_shuffle_ps::<0xEE>(t[5], t[7]),
+                ];
+                let col = [
+                    _mm256_permute2f128_ps::<0x20>(s[0], s[4]),
+                    _mm256_permute2f128_ps::<0x20>(s[1], s[5]),
+                    _mm256_permute2f128_ps::<0x20>(s[2], s[6]),
+                    _mm256_permute2f128_ps::<0x20>(s[3], s[7]),
+                    _mm256_permute2f128_ps::<0x31>(s[0], s[4]),
+                    _mm256_permute2f128_ps::<0x31>(s[1], s[5]),
+                    _mm256_permute2f128_ps::<0x31>(s[2], s[6]),
+                    _mm256_permute2f128_ps::<0x31>(s[3], s[7]),
+                ];
+                let mut acc = col[0];
+                for c in &col[1..] {
+                    acc = _mm256_add_ps(acc, *c);
+                }
+                acc
+            }
+        }
     }
 }
 
@@ -484,6 +543,39 @@ mod tests {
                     .collect();
                 assert_eq!(got, want, "mask {m:#010b}");
                 assert!(out[..5].iter().all(|x| x.is_nan()), "wrote before `at`");
+            }
+        }
+        check::<Portable>();
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            #[target_feature(enable = "avx2")]
+            unsafe fn on_avx() {
+                check::<Avx>()
+            }
+            // SAFETY: AVX2 checked above.
+            unsafe { on_avx() }
+        }
+    }
+
+    /// `lane_sums` is the left-to-right sum of each vector's lanes, as
+    /// `iter().sum()` gives it (signed zeros included).
+    #[test]
+    fn lane_sums_are_left_to_right_sums() {
+        fn check<S: Simd>() {
+            for case in 0..50 {
+                let rows: [[f32; W]; W] = std::array::from_fn(|j| {
+                    std::array::from_fn(|i| match (case + 3 * j + 5 * i) % 7 {
+                        0 => -0.0,
+                        1 => 1.0e7,
+                        2 => -1.0e7,
+                        _ => ((case * 31 + j * 17 + i * 7) % 101) as f32 * 0.013 - 0.6,
+                    })
+                });
+                let got = S::store(S::lane_sums(rows.map(|r| S::load(&r))));
+                for (j, r) in rows.iter().enumerate() {
+                    let want: f32 = r.iter().sum();
+                    assert_eq!(got[j].to_bits(), want.to_bits(), "case {case} row {j}");
+                }
             }
         }
         check::<Portable>();
