@@ -275,11 +275,11 @@ fn tile_kernel<S: Simd, const NB: usize>(
     let acc = &mut out.acc;
     acc.clear();
     acc.resize(nfp * TILE_PIXELS, 0.0);
-    // A finished pixel (stopped, or outside the image) has T = 0 in `t`, so
-    // it takes no more weight; its real final T is kept in `t_stop`.
-    // Padded rows (see [`ROW`]).
+    // A pixel that stopped holds its final T negated in `t`, one outside
+    // the image (or padding) holds 0: either way T ≤ 0, so it takes no more
+    // weight, and an active pixel has T ≥ 1e-4 > 0. Padded rows (see
+    // [`ROW`]).
     let mut t = [0.0f32; PADDED_PIXELS];
-    let mut t_stop = [0.0f32; PADDED_PIXELS];
     // Last-contributor count as f32 (exact below 2²⁴) keeps the lanes uniform.
     let mut last = [0.0f32; PADDED_PIXELS];
     for (q, tv) in t.iter_mut().enumerate() {
@@ -302,7 +302,7 @@ fn tile_kernel<S: Simd, const NB: usize>(
     };
     for k in 0..nrec {
         // Every 16 splats: stop early once every pixel has finished.
-        if k % 16 == 0 && t.iter().all(|&v| v == 0.0) {
+        if k % 16 == 0 && t.iter().all(|&v| v <= 0.0) {
             break;
         }
         let rec = rec_of(k);
@@ -345,17 +345,17 @@ fn tile_kernel<S: Simd, const NB: usize>(
             let (qa, qb) = win.q(oy);
             let tt = S::load2(&t, qa, qb);
             // Branch-free lane logic on masks (exact: no arithmetic changes).
-            // α = 0 (skipped) or T = 0 (finished) give w = 0 and leave the
-            // pixel as it is; a non-finished pixel has T ≥ 1e-4.
+            // α = 0 (skipped) or T ≤ 0 (finished) give w ≤ 0, no hit, and
+            // leave the pixel as it is (for α = 0, T·(1 − 0) = T); a hit
+            // whose new T falls below 1e-4 stops with its T kept, negated.
             let w = S::mul(alpha, tt);
             let nt = S::mul(tt, S::sub(one, alpha));
             let keep = S::ge(nt, tmin);
             let hit = S::gt(w, zero);
             let stop = S::andnot(keep, hit);
             let blend = S::and(hit, keep);
-            S::store2(&mut t, qa, qb, S::and(nt, keep));
-            let sr = S::load2(&t_stop, qa, qb);
-            S::store2(&mut t_stop, qa, qb, S::select(stop, tt, sr));
+            let held = S::select(stop, S::neg(tt), tt);
+            S::store2(&mut t, qa, qb, S::select(keep, nt, held));
             let lr = S::load2(&last, qa, qb);
             S::store2(&mut last, qa, qb, S::select(blend, kk, lr));
             let m = S::movemask(blend);
@@ -399,7 +399,7 @@ fn tile_kernel<S: Simd, const NB: usize>(
     last_out.resize(TILE_PIXELS, 0);
     for p in 0..TILE_PIXELS {
         let q = (p / TILE) * ROW + p % TILE;
-        t_out[p] = if t[q] > 0.0 { t[q] } else { t_stop[q] };
+        t_out[p] = t[q].abs();
         last_out[p] = last[q] as u32;
     }
     // Outside-image pixels report T = 1 (nothing rendered there).
