@@ -6,7 +6,8 @@
 
 use super::project::Splat;
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 
 /// Tile edge in pixels.
 pub const TILE: usize = 16;
@@ -47,31 +48,35 @@ const CHUNK: usize = 8192;
 /// Keys per radix-sort chunk (fixed, like [`CHUNK`]).
 const RADIX_CHUNK: usize = 1 << 14;
 
-/// The total depth order as sorted keys `(bits of z) << 32 | position`:
-/// z ≥ NEAR > 0, so the IEEE bit pattern orders like the value, and
-/// `splats` is in Gaussian-index order, so its position breaks ties by index.
-/// An LSD radix sort on the z bits (three stable passes of 11 bits): the
-/// keys start in position order, so ties stay in it, and the result is the
-/// same sorted list a comparison sort of the unique keys gives.
+/// The total depth order as sorted keys `(bits of z) << 32 | position`,
+/// left in `src` (`dst` is the sort's second buffer; both are reused from
+/// frame to frame): z ≥ NEAR > 0, so the IEEE bit pattern orders like the
+/// value, and `splats` is in Gaussian-index order, so its position breaks
+/// ties by index. An LSD radix sort on the z bits (three stable passes of
+/// 11 bits): the keys start in position order, so ties stay in it, and the
+/// result is the same sorted list a comparison sort of the unique keys
+/// gives.
 ///
 /// Each pass is a parallel counting sort over fixed chunks: per-chunk digit
 /// counts, a prefix over (digit, chunk) that gives every chunk its first
 /// slot per digit, then each chunk scatters its keys in order. That is
 /// exactly the serial stable pass, whatever the thread count.
-fn depth_keys(splats: &[Splat]) -> Vec<u64> {
-    use std::sync::atomic::AtomicU64;
+fn depth_keys(splats: &[Splat], src: &mut Vec<AtomicU64>, dst: &mut Vec<AtomicU64>) {
     const DIGITS: usize = 1 << 11;
     let n = splats.len();
-    let mut src: Vec<AtomicU64> = splats
+    splats
         .par_iter()
         .enumerate()
         .map(|(k, s)| AtomicU64::new(((s.z.to_bits() as u64) << 32) | k as u64))
-        .collect();
-    let mut dst: Vec<AtomicU64> = (0..n)
-        .into_par_iter()
-        .with_min_len(1 << 14)
-        .map(|_| AtomicU64::new(0))
-        .collect();
+        .collect_into_vec(src);
+    // Every slot is overwritten by each pass; only the length matters.
+    if dst.len() != n {
+        (0..n)
+            .into_par_iter()
+            .with_min_len(1 << 14)
+            .map(|_| AtomicU64::new(0))
+            .collect_into_vec(dst);
+    }
     for shift in [32u32, 43, 54] {
         let digit = |k: u64| ((k >> shift) as usize) & (DIGITS - 1);
         let counts: Vec<Vec<u32>> = src
@@ -98,22 +103,46 @@ fn depth_keys(splats: &[Splat]) -> Vec<u64> {
         }
         // Each slot is written by exactly one chunk; relaxed atomic stores
         // are plain stores on x86-64 and AArch64.
+        let out = &*dst;
         src.par_chunks(RADIX_CHUNK)
             .zip(starts.into_par_iter())
             .for_each(|(c, mut st)| {
                 for k in c {
                     let v = k.load(Ordering::Relaxed);
                     let d = digit(v);
-                    dst[st[d] as usize].store(v, Ordering::Relaxed);
+                    out[st[d] as usize].store(v, Ordering::Relaxed);
                     st[d] += 1;
                 }
             });
-        std::mem::swap(&mut src, &mut dst);
+        std::mem::swap(src, dst);
     }
-    src.par_iter()
-        .with_min_len(1 << 14)
-        .map(|k| k.load(Ordering::Relaxed))
-        .collect()
+}
+
+/// A binning's temporary buffers, kept per thread for the next one: fresh
+/// multi-MB vectors every frame cost their page faults again (the allocator
+/// hands freed memory back to the system), about 2,000 per frame at 640×480
+/// with 200k Gaussians.
+#[derive(Default)]
+struct Scratch {
+    src: Vec<AtomicU64>,
+    dst: Vec<AtomicU64>,
+    rects: Vec<[u32; 4]>,
+    inst: Vec<AtomicU32>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
+}
+
+/// The vectors of the last dropped [`Bins`], whose capacity the next
+/// binning (on any thread) reuses for its own.
+static RECYCLED: Mutex<Option<Bins>> = Mutex::new(None);
+
+impl Bins {
+    /// Keeps this binning's vectors for the next [`bin`] to fill.
+    pub(crate) fn recycle(self) {
+        *RECYCLED.lock().unwrap_or_else(|e| e.into_inner()) = Some(self);
+    }
 }
 
 /// Bins `splats` (already culled) for a `width × height` image.
@@ -124,19 +153,35 @@ fn depth_keys(splats: &[Splat]) -> Vec<u64> {
 /// writes its instances. The slots come out exactly as a serial pass over
 /// the ranks in depth order would assign them.
 pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
+    let mut sc = SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    let mut out = RECYCLED
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .take()
+        .unwrap_or_default();
+    bin_into(splats, width, height, &mut sc, &mut out);
+    SCRATCH.with(|c| *c.borrow_mut() = sc);
+    out
+}
+
+/// [`bin`] into `out`, reusing the capacity of its vectors and of `sc`'s
+/// (every element is overwritten, so their old contents never matter).
+fn bin_into(splats: &[Splat], width: usize, height: usize, sc: &mut Scratch, out: &mut Bins) {
     let tiles_x = width.div_ceil(TILE);
     let tiles_y = height.div_ceil(TILE);
     let ntiles = tiles_x * tiles_y;
-    let keys = depth_keys(splats);
+    depth_keys(splats, &mut sc.src, &mut sc.dst);
     // Order and tile rectangle per depth rank (one read of each splat).
-    let (order, rects): (Vec<u32>, Vec<[u32; 4]>) = keys
+    sc.src
         .par_iter()
         .map(|k| {
+            let k = k.load(Ordering::Relaxed);
             let pos = (k & 0xffff_ffff) as u32;
             let [x0, x1, y0, y1] = tile_rect(&splats[pos as usize]);
             (pos, [x0 as u32, x1 as u32, y0 as u32, y1 as u32])
         })
-        .unzip();
+        .unzip_into_vecs(&mut out.order, &mut sc.rects);
+    let rects = &sc.rects;
     let n_of = |r: &[u32; 4]| ((r[1] - r[0] + 1) * (r[3] - r[2] + 1)) as usize;
     // Per chunk: instances per tile, and in total.
     let (counts, totals): (Vec<Vec<u32>>, Vec<usize>) = rects
@@ -157,7 +202,9 @@ pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
         })
         .unzip();
     // Instance ranges per rank: a running sum, each chunk from its base.
-    let mut splat_offsets = vec![0usize; rects.len() + 1];
+    let splat_offsets = &mut out.splat_offsets;
+    splat_offsets.clear();
+    splat_offsets.resize(rects.len() + 1, 0);
     let mut base = 0;
     let bases: Vec<usize> = totals
         .iter()
@@ -180,7 +227,9 @@ pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
         });
     // Tile offsets, and each chunk's first slot in every tile (tile-major,
     // chunks in depth order within a tile).
-    let mut tile_offsets = vec![0usize; ntiles + 1];
+    let tile_offsets = &mut out.tile_offsets;
+    tile_offsets.clear();
+    tile_offsets.resize(ntiles + 1, 0);
     let mut cursors: Vec<Vec<u32>> = vec![vec![0u32; ntiles]; counts.len()];
     let mut slot = 0usize;
     for t in 0..ntiles {
@@ -193,13 +242,20 @@ pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
     tile_offsets[ntiles] = slot;
     debug_assert_eq!(slot, total);
     // Each slot is written by exactly one chunk; relaxed atomic stores are
-    // plain stores on x86-64 and keep the scattered writes safe.
-    let inst: Vec<AtomicU32> = (0..total)
-        .into_par_iter()
-        .with_min_len(1 << 14)
-        .map(|_| AtomicU32::new(0))
-        .collect();
-    let mut splat_slots = vec![0u32; total];
+    // plain stores on x86-64 and keep the scattered writes safe. Only the
+    // length matters (every slot is written below).
+    if sc.inst.len() != total {
+        (0..total)
+            .into_par_iter()
+            .with_min_len(1 << 14)
+            .map(|_| AtomicU32::new(0))
+            .collect_into_vec(&mut sc.inst);
+    }
+    let inst = &sc.inst;
+    // Every entry is written below (each chunk fills its own stretch).
+    let splat_slots = &mut out.splat_slots;
+    splat_slots.truncate(total);
+    splat_slots.resize(total, 0);
     // Chunk j owns splat_slots[splat_offsets[j·CHUNK]..] up to the next chunk.
     let mut parts: Vec<&mut [u32]> = Vec::with_capacity(cursors.len());
     let mut rest = &mut splat_slots[..];
@@ -230,16 +286,12 @@ pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
                 }
             }
         });
-    let inst_splat: Vec<u32> = inst.into_iter().map(AtomicU32::into_inner).collect();
-    Bins {
-        tiles_x,
-        tiles_y,
-        tile_offsets,
-        inst_splat,
-        order,
-        splat_offsets,
-        splat_slots,
-    }
+    inst.par_iter()
+        .with_min_len(1 << 14)
+        .map(|a| a.load(Ordering::Relaxed))
+        .collect_into_vec(&mut out.inst_splat);
+    out.tiles_x = tiles_x;
+    out.tiles_y = tiles_y;
 }
 
 #[cfg(test)]
@@ -319,7 +371,7 @@ mod tests {
     #[test]
     fn parallel_binning_matches_serial_reference() {
         let (w, h) = (211usize, 150usize);
-        for n in [0usize, 1, 7, CHUNK - 1, CHUNK, 3 * CHUNK + 123] {
+        for n in [0usize, 1, 7, CHUNK - 1, 3 * CHUNK + 123, CHUNK, 5] {
             // Pseudo-random boxes and depths, with repeated depths (ties).
             let mut state = 12345u64 + n as u64;
             let mut next = |m: u32| {
@@ -338,8 +390,13 @@ mod tests {
                     splat(z, [x0, x1, y0, y1])
                 })
                 .collect();
+            // Each binning reuses the buffers of the one before (a different
+            // size, stale contents): they must not show in the result.
             let a = bin(&splats, w, h);
             let b = reference_bin(&splats, w, h);
+            let again = bin(&splats, w, h);
+            assert_eq!(again.inst_splat, b.inst_splat, "n = {n}, fresh scratch");
+            a.clone().recycle();
             assert_eq!((a.tiles_x, a.tiles_y), (b.tiles_x, b.tiles_y));
             assert_eq!(a.tile_offsets, b.tile_offsets, "n = {n}");
             assert_eq!(a.order, b.order);

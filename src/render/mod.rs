@@ -193,6 +193,7 @@ impl Drop for Saved {
         pool::give(std::mem::take(&mut self.records));
         pool::give(std::mem::take(&mut self.feats));
         pool::give(std::mem::take(&mut self.final_t));
+        std::mem::take(&mut self.bins).recycle();
     }
 }
 
