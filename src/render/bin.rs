@@ -6,7 +6,6 @@
 
 use super::project::Splat;
 use rayon::prelude::*;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 
 /// Tile edge in pixels.
@@ -134,39 +133,30 @@ thread_local! {
     static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
 }
 
-/// The vectors of the last dropped [`Bins`], whose capacity the next
-/// binning (on any thread) reuses for its own.
-static RECYCLED: Mutex<Option<Bins>> = Mutex::new(None);
-
-impl Bins {
-    /// Keeps this binning's vectors for the next [`bin`] to fill.
-    pub(crate) fn recycle(self) {
-        *RECYCLED.lock().unwrap_or_else(|e| e.into_inner()) = Some(self);
-    }
+/// [`bin_into`] a fresh [`Bins`].
+#[cfg(test)]
+pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
+    let mut out = Bins::default();
+    bin_into(splats, width, height, &mut out);
+    out
 }
 
-/// Bins `splats` (already culled) for a `width × height` image.
+/// Bins `splats` (already culled) for a `width × height` image into `out`,
+/// reusing the capacity of its vectors (and of this thread's scratch):
+/// every element is overwritten, so their old contents never matter.
 ///
 /// After the depth sort this is a parallel counting sort: fixed chunks of
 /// depth ranks count their instances per tile, a prefix over (tile, chunk)
 /// gives every chunk its first slot in each tile, and each chunk then
 /// writes its instances. The slots come out exactly as a serial pass over
 /// the ranks in depth order would assign them.
-pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
+pub(crate) fn bin_into(splats: &[Splat], width: usize, height: usize, out: &mut Bins) {
     let mut sc = SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
-    let mut out = RECYCLED
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
-        .take()
-        .unwrap_or_default();
-    bin_into(splats, width, height, &mut sc, &mut out);
+    bin_with(splats, width, height, &mut sc, out);
     SCRATCH.with(|c| *c.borrow_mut() = sc);
-    out
 }
 
-/// [`bin`] into `out`, reusing the capacity of its vectors and of `sc`'s
-/// (every element is overwritten, so their old contents never matter).
-fn bin_into(splats: &[Splat], width: usize, height: usize, sc: &mut Scratch, out: &mut Bins) {
+fn bin_with(splats: &[Splat], width: usize, height: usize, sc: &mut Scratch, out: &mut Bins) {
     let tiles_x = width.div_ceil(TILE);
     let tiles_y = height.div_ceil(TILE);
     let ntiles = tiles_x * tiles_y;
@@ -371,6 +361,7 @@ mod tests {
     #[test]
     fn parallel_binning_matches_serial_reference() {
         let (w, h) = (211usize, 150usize);
+        let mut prev = Bins::default();
         for n in [0usize, 1, 7, CHUNK - 1, 3 * CHUNK + 123, CHUNK, 5] {
             // Pseudo-random boxes and depths, with repeated depths (ties).
             let mut state = 12345u64 + n as u64;
@@ -392,11 +383,14 @@ mod tests {
                 .collect();
             // Each binning reuses the buffers of the one before (a different
             // size, stale contents): they must not show in the result.
-            let a = bin(&splats, w, h);
+            bin_into(&splats, w, h, &mut prev);
+            let a = prev.clone();
             let b = reference_bin(&splats, w, h);
-            let again = bin(&splats, w, h);
-            assert_eq!(again.inst_splat, b.inst_splat, "n = {n}, fresh scratch");
-            a.clone().recycle();
+            assert_eq!(
+                bin(&splats, w, h).inst_splat,
+                b.inst_splat,
+                "n = {n}, fresh"
+            );
             assert_eq!((a.tiles_x, a.tiles_y), (b.tiles_x, b.tiles_y));
             assert_eq!(a.tile_offsets, b.tile_offsets, "n = {n}");
             assert_eq!(a.order, b.order);

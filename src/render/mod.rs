@@ -193,9 +193,31 @@ impl Drop for Saved {
         pool::give(std::mem::take(&mut self.records));
         pool::give(std::mem::take(&mut self.feats));
         pool::give(std::mem::take(&mut self.final_t));
-        std::mem::take(&mut self.bins).recycle();
+        // The index buffers go to the next render, whose binning, culling
+        // and rasterizer reuse their capacity.
+        *RECYCLED.lock().unwrap_or_else(|e| e.into_inner()) = Some(Recycled {
+            ids: std::mem::take(&mut self.ids),
+            bins: std::mem::take(&mut self.bins),
+            last: std::mem::take(&mut self.last),
+            wins: std::mem::take(&mut self.wins),
+        });
     }
 }
+
+/// The index buffers of the last dropped [`Saved`]. A render loop (SLAM, a
+/// benchmark) would otherwise allocate them fresh every frame, and the
+/// allocator returns freed multi-MB blocks to the system: about 2,000 page
+/// faults per frame at 640×480 with 200k Gaussians. Every element is
+/// overwritten before use, so reuse never changes a result.
+#[derive(Default)]
+pub(crate) struct Recycled {
+    pub ids: Vec<u32>,
+    pub bins: Bins,
+    pub last: Vec<u32>,
+    pub wins: Vec<forward::TileWins>,
+}
+
+static RECYCLED: std::sync::Mutex<Option<Recycled>> = std::sync::Mutex::new(None);
 
 impl Saved {
     /// Number of Gaussian–pixel blends the forward performed.
@@ -267,7 +289,16 @@ pub fn render(
         .par_chunks(PCHUNK)
         .map(|c| c.iter().filter(|s| s.is_some()).count())
         .collect();
-    let mut ids = vec![0u32; counts.iter().sum()];
+    let mut rec = RECYCLED
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .take()
+        .unwrap_or_default();
+    // Every entry is written below (each chunk fills its own stretch).
+    let mut ids = std::mem::take(&mut rec.ids);
+    let nids = counts.iter().sum();
+    ids.truncate(nids);
+    ids.resize(nids, 0);
     let mut parts = Vec::with_capacity(counts.len());
     let mut rest = &mut ids[..];
     for &c in &counts {
@@ -291,13 +322,14 @@ pub fn render(
         .collect_into_vec(&mut splats);
     let t1 = Instant::now();
     let (w, h) = (intr.width, intr.height);
-    let bins = bin::bin(&splats, w, h);
+    let mut bins = std::mem::take(&mut rec.bins);
+    bin::bin_into(&splats, w, h, &mut bins);
     let nfp = forward::padded(layout.nfeat);
     let records = pack(&splats, &bins);
     let feats = pack_features(map, &layout, &ids, &splats, nfp);
     let t2 = Instant::now();
     let (out, final_t, last, blends, wins) =
-        raster::rasterize(&records, &feats, nfp, &bins, &layout, w, h);
+        raster::rasterize(&records, &feats, nfp, &bins, &layout, w, h, rec);
     PROJ_SCRATCH.with(|c| *c.borrow_mut() = projected);
     SPLAT_SCRATCH.with(|c| *c.borrow_mut() = splats);
     let t3 = Instant::now();

@@ -3,7 +3,7 @@
 
 use super::bin::{Bins, TILE};
 use super::forward::{self, TileOut, TileWins};
-use super::{Layout, RenderOutput};
+use super::{Layout, Recycled, RenderOutput};
 use crate::img::Image;
 use crate::pool;
 use rayon::prelude::*;
@@ -24,6 +24,9 @@ struct Task<'a> {
     /// `1 + i` output channel `i`; `ny` is the tile row's pixel row count.
     rows: Vec<&'a mut [f32]>,
     last: Vec<&'a mut [u32]>,
+    /// A previous frame's window lists, one per tile of the task while they
+    /// last, whose capacity the task's tiles reuse.
+    old_wins: Vec<TileWins>,
 }
 
 /// Splits every pixel row of `plane` (`w` wide) at the task column cuts and
@@ -49,7 +52,9 @@ fn split_rows<'a, T>(
 /// requested images, the final transmittance and the last-contributor map
 /// (while its accumulator is still in cache), in parallel over fixed runs
 /// of tiles, one reused tile buffer per worker. Returns the images, final T,
-/// last contributor and the blend count.
+/// last contributor and the blend count. `rec` holds a previous frame's
+/// buffers to reuse (its last-contributor map and window lists).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn rasterize(
     records: &[f32],
     feats: &[f32],
@@ -58,6 +63,7 @@ pub(crate) fn rasterize(
     layout: &Layout,
     w: usize,
     h: usize,
+    rec: Recycled,
 ) -> (RenderOutput, Vec<f32>, Vec<u32>, u64, Vec<TileWins>) {
     // Every pixel of these is written by its tile below.
     let mk = |off: Option<usize>, k: usize| {
@@ -82,9 +88,23 @@ pub(crate) fn rasterize(
         mk(layout.semantics, layout.num_classes),
     ];
     let mut final_t = pool::take_for_overwrite(w * h);
-    let mut last = pool::par_zeroed::<u32>(w * h);
+    // Every pixel of it is written by its tile below.
+    let mut last = rec.last;
+    if last.capacity() >= w * h {
+        last.truncate(w * h);
+        last.resize(w * h, 0);
+    } else {
+        last = pool::par_zeroed::<u32>(w * h);
+    }
+    let mut old_wins = rec.wins.into_iter();
     let (tiles_x, tiles_y) = (bins.tiles_x, bins.tiles_y);
     let tasks_x = tiles_x.div_ceil(TASK_TILES);
+    // Row slices per task: final T and every image channel, per pixel row.
+    let planes = 1 + imgs
+        .iter()
+        .flatten()
+        .map(|(_, im)| im.channels)
+        .sum::<usize>();
     let mut tasks: Vec<Task> = (0..tiles_y * tasks_x)
         .map(|i| {
             let tx0 = (i % tasks_x) * TASK_TILES;
@@ -92,8 +112,11 @@ pub(crate) fn rasterize(
                 ty: i / tasks_x,
                 tx0,
                 tx1: (tx0 + TASK_TILES).min(tiles_x),
-                rows: Vec::new(),
-                last: Vec::new(),
+                rows: Vec::with_capacity(planes * TILE),
+                last: Vec::with_capacity(TILE),
+                old_wins: (&mut old_wins)
+                    .take(TASK_TILES.min(tiles_x - tx0))
+                    .collect(),
             }
         })
         .collect();
@@ -116,7 +139,16 @@ pub(crate) fn rasterize(
             let ny = TILE.min(h - oy);
             let mut blends = 0u64;
             let mut wins = Vec::with_capacity(task.tx1 - task.tx0);
+            let mut old = std::mem::take(&mut task.old_wins).into_iter();
+            // Lengths of the last tile's window lists.
+            let (mut nw, mut ne) = (0, 0);
             for tx in task.tx0..task.tx1 {
+                // This tile's window lists: a previous frame's buffers, or
+                // ones as large as the last tile's.
+                to.wins = old.next().unwrap_or_else(|| TileWins {
+                    wins: Vec::with_capacity(nw),
+                    end: Vec::with_capacity(ne),
+                });
                 let t = task.ty * tiles_x + tx;
                 let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
                 let ox = tx * TILE;
@@ -143,13 +175,9 @@ pub(crate) fn rasterize(
                     to,
                 );
                 blends += to.blends;
-                // Hand the tile's windows over without copying them; the
-                // next tile starts from a buffer of the same capacity.
-                let (nw, ne) = (to.wins.wins.capacity(), to.wins.end.capacity());
-                wins.push(TileWins {
-                    wins: std::mem::replace(&mut to.wins.wins, Vec::with_capacity(nw)),
-                    end: std::mem::replace(&mut to.wins.end, Vec::with_capacity(ne)),
-                });
+                // Hand the tile's windows over without copying them.
+                (nw, ne) = (to.wins.wins.len(), to.wins.end.len());
+                wins.push(std::mem::take(&mut to.wins));
                 for ly in 0..ny {
                     let src = ly * TILE;
                     forward::copy_short(&mut task.rows[ly][lx..lx + nx], &to.t[src..src + nx]);
@@ -276,6 +304,84 @@ mod tests {
         assert_eq!(saved1.blends, blends);
         assert!(blends > 1000);
         assert_eq!(saved.last, saved1.last);
+    }
+
+    /// The index buffers a dropped `Saved` hands to the next render (ids,
+    /// bins, last contributor, window lists) never show in its results:
+    /// a render after one of a bigger scene and image, and after one of a
+    /// smaller, give the same bits, backward included.
+    #[test]
+    fn recycled_index_buffers_never_leak_into_results() {
+        use crate::render::{GradRequest, ImageGrads, render_backward};
+        use rand::{Rng, SeedableRng};
+        let scene = |w: usize, h: usize, n: usize, seed: u64| {
+            let k = Intrinsics::new(
+                0.8 * w as f32,
+                0.8 * w as f32,
+                w as f32 / 2.0,
+                h as f32 / 2.0,
+                w,
+                h,
+            )
+            .unwrap();
+            let mut m = GaussianMap::new(ScaleKind::Isotropic, 2);
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let mut rnd = || rng.random::<f32>();
+            for _ in 0..n {
+                let z = 1.0 + 3.0 * rnd();
+                let (x, y) = ((rnd() - 0.5) * z, (rnd() - 0.5) * 0.8 * z);
+                let (col, sem) = ([rnd(), rnd(), rnd()], [rnd(), -rnd()]);
+                m.push(
+                    [x, y, z],
+                    &[-4.0 + rnd()],
+                    [1.0, 0.0, 0.0, 0.0],
+                    2.0 * rnd() - 1.0,
+                    col,
+                    &sem,
+                    0,
+                )
+                .unwrap();
+            }
+            (m, k)
+        };
+        let (big, kb) = scene(200, 150, 6000, 1);
+        let (small, ks) = scene(40, 30, 50, 2);
+        let (m, k) = scene(120, 90, 1500, 3);
+        let want = GradRequest {
+            params: true,
+            pose: true,
+        };
+        let run = || {
+            let (out, saved) = render(&m, &k, &Pose::IDENTITY, &RenderRequest::ALL).unwrap();
+            let g = ImageGrads {
+                color: out.color.clone(),
+                semantics: out.semantics.clone(),
+                depth: out.depth.clone(),
+                ..Default::default()
+            };
+            let gr = render_backward(&m, &k, &Pose::IDENTITY, &saved, &g, want).unwrap();
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let p = gr.params.unwrap();
+            (
+                [&out.color, &out.depth, &out.semantics].map(|i| bits(&i.as_ref().unwrap().data)),
+                [
+                    bits(&p.means),
+                    bits(&p.colors),
+                    bits(&p.semantics),
+                    bits(&saved.final_t),
+                ],
+                saved.last.clone(),
+                gr.pose.unwrap().map(f64::to_bits),
+            )
+        };
+        let mut results = Vec::new();
+        for (other, ko) in [(&big, &kb), (&small, &ks), (&big, &kb)] {
+            // The other scene's buffers are recycled when its `Saved` drops.
+            drop(render(other, ko, &Pose::IDENTITY, &RenderRequest::ALL).unwrap());
+            results.push(run());
+        }
+        assert!(results[0].2.iter().any(|&l| l > 0), "nothing blended");
+        assert!(results.windows(2).all(|r| r[0] == r[1]));
     }
 
     /// Buffers recycled through the pool (here: NaN-filled ones of every

@@ -13,6 +13,11 @@ use super::project::{self, Cam, ParamGrad, SplatGrad};
 use crate::map::{GaussianMap, MapGrads};
 use rayon::prelude::*;
 
+thread_local! {
+    /// Depth rank per projected splat, of the last reduction on this thread.
+    static RANK_SCRATCH: std::cell::RefCell<Vec<u32>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
 /// Splats per parallel task (fixed, so the split never depends on the pool).
 const CHUNK: usize = 2048;
 
@@ -131,7 +136,12 @@ pub(crate) fn reduce(
     // Visited in Gaussian-index order (the projected list's), so the map is
     // read and the gradients written in order; each splat finds its
     // instances through its depth rank.
-    let mut rank_of = vec![0u32; nvis];
+    // (Kept per thread: a fresh buffer this size every frame costs its
+    // page faults again. `order` is a permutation, so every entry is
+    // written.)
+    let mut rank_of = RANK_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    rank_of.truncate(nvis);
+    rank_of.resize(nvis, 0);
     for (rank, &pos) in bins.order.iter().enumerate() {
         rank_of[pos as usize] = rank as u32;
     }
@@ -245,6 +255,7 @@ pub(crate) fn reduce(
                 p.zero(next..n, (km, ks, kq, c));
             }
         });
+    RANK_SCRATCH.with(|c| *c.borrow_mut() = rank_of);
     want_pose.then(|| {
         let mut acc = [0.0f64; 6];
         for g in &poses {
