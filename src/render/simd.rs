@@ -524,6 +524,23 @@ mod tests {
         assert!(a.0.iter().any(|&v| v != 0.0));
     }
 
+    /// Runs the generic check `$f::<S>()` on the portable backend, and on
+    /// the AVX2 one where the CPU has it.
+    macro_rules! on_both_backends {
+        ($f:ident) => {{
+            $f::<Portable>();
+            #[cfg(target_arch = "x86_64")]
+            if std::is_x86_feature_detected!("avx2") {
+                #[target_feature(enable = "avx2")]
+                unsafe fn on_avx() {
+                    $f::<Avx>()
+                }
+                // SAFETY: AVX2 checked above.
+                unsafe { on_avx() }
+            }
+        }};
+    }
+
     /// `compress` keeps exactly the selected lanes, in lane order, for every
     /// mask (the AVX2 table included).
     #[test]
@@ -545,16 +562,7 @@ mod tests {
                 assert!(out[..5].iter().all(|x| x.is_nan()), "wrote before `at`");
             }
         }
-        check::<Portable>();
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
-            #[target_feature(enable = "avx2")]
-            unsafe fn on_avx() {
-                check::<Avx>()
-            }
-            // SAFETY: AVX2 checked above.
-            unsafe { on_avx() }
-        }
+        on_both_backends!(check);
     }
 
     /// `lane_sums` is the left-to-right sum of each vector's lanes, as
@@ -578,16 +586,7 @@ mod tests {
                 }
             }
         }
-        check::<Portable>();
-        #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
-            #[target_feature(enable = "avx2")]
-            unsafe fn on_avx() {
-                check::<Avx>()
-            }
-            // SAFETY: AVX2 checked above.
-            unsafe { on_avx() }
-        }
+        on_both_backends!(check);
     }
 
     /// Every operation of the two backends gives the same bits, on values
