@@ -277,49 +277,43 @@ pub fn render(
     let mut splats = SPLAT_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
     // Every entry is overwritten below; only growth writes anything here.
     projected.resize(map.len(), None);
-    const PROJ_CHUNK: usize = 1024;
-    projected
-        .par_chunks_mut(PROJ_CHUNK)
-        .enumerate()
-        .for_each(|(j, out)| project::project_chunk(map, j * PROJ_CHUNK, &cam, out));
-    // Compaction in parallel over fixed chunks: count, then each chunk
-    // lists its survivors in its own stretch of `ids` (Gaussian order).
-    const PCHUNK: usize = 8192;
+    // Projection, and the survivors counted per fixed chunk while the chunk
+    // is still in cache.
+    const PCHUNK: usize = 1024;
     let counts: Vec<usize> = projected
-        .par_chunks(PCHUNK)
-        .map(|c| c.iter().filter(|s| s.is_some()).count())
+        .par_chunks_mut(PCHUNK)
+        .enumerate()
+        .map(|(j, out)| {
+            project::project_chunk(map, j * PCHUNK, &cam, out);
+            out.iter().filter(|s| s.is_some()).count()
+        })
         .collect();
     let mut rec = RECYCLED
         .lock()
         .unwrap_or_else(|e| e.into_inner())
         .take()
         .unwrap_or_default();
-    // Every entry is written below (each chunk fills its own stretch).
-    let mut ids = std::mem::take(&mut rec.ids);
+    // Compaction in one parallel pass over the same chunks: each lists its
+    // survivors (Gaussian order) and their splats in its own stretch of
+    // `ids` and `splats`, so every entry of both is written.
     let nids = counts.iter().sum();
+    let mut ids = std::mem::take(&mut rec.ids);
     ids.truncate(nids);
     ids.resize(nids, 0);
-    let mut parts = Vec::with_capacity(counts.len());
-    let mut rest = &mut ids[..];
-    for &c in &counts {
-        let (a, b) = std::mem::take(&mut rest).split_at_mut(c);
-        parts.push(a);
-        rest = b;
-    }
-    parts
+    splats.truncate(nids);
+    splats.resize(nids, Splat::default());
+    split_by_counts(&mut ids, &counts)
         .into_par_iter()
+        .zip(split_by_counts(&mut splats, &counts))
         .zip(projected.par_chunks(PCHUNK))
         .enumerate()
-        .for_each(|(j, (out, ch))| {
-            let kept = ch.iter().enumerate().filter(|(_, s)| s.is_some());
-            for (o, (i, _)) in out.iter_mut().zip(kept) {
+        .for_each(|(j, ((oi, os), ch))| {
+            let kept = (ch.iter().enumerate()).filter_map(|(i, s)| s.map(|s| (i, s)));
+            for ((o, d), (i, s)) in oi.iter_mut().zip(os.iter_mut()).zip(kept) {
                 *o = (j * PCHUNK + i) as u32;
+                *d = s;
             }
         });
-    ids.par_iter()
-        .with_min_len(1024)
-        .map(|&i| projected[i as usize].expect("listed as projected"))
-        .collect_into_vec(&mut splats);
     let t1 = Instant::now();
     let (w, h) = (intr.width, intr.height);
     let mut bins = std::mem::take(&mut rec.bins);
@@ -354,6 +348,19 @@ pub fn render(
         },
     };
     Ok((out, saved))
+}
+
+/// `v` cut into consecutive pieces of `counts[i]` elements (which must sum
+/// to at most `v.len()`).
+fn split_by_counts<'a, T>(v: &'a mut [T], counts: &[usize]) -> Vec<&'a mut [T]> {
+    let mut parts = Vec::with_capacity(counts.len());
+    let mut rest = v;
+    for &c in counts {
+        let (a, b) = std::mem::take(&mut rest).split_at_mut(c);
+        parts.push(a);
+        rest = b;
+    }
+    parts
 }
 
 /// Packs one record per visible splat, in depth-rank order (the order of

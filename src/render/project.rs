@@ -168,7 +168,7 @@ pub(crate) fn geometry(map: &GaussianMap, i: usize, cam: &Cam) -> Option<Geom> {
 }
 
 /// A projected splat as the rasterizer sees it.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct Splat {
     /// Camera depth of the centre (metres).
     pub z: f32,
