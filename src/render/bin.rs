@@ -137,7 +137,16 @@ thread_local! {
 #[cfg(test)]
 pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
     let mut out = Bins::default();
-    bin_into(splats, width, height, &mut out);
+    let mut recs = vec![0.0; splats.len()];
+    bin_into(
+        splats,
+        width,
+        height,
+        &mut out,
+        &mut recs,
+        1,
+        |r, pos, _| r[0] = pos as f32,
+    );
     out
 }
 
@@ -150,24 +159,56 @@ pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
 /// gives every chunk its first slot in each tile, and each chunk then
 /// writes its instances. The slots come out exactly as a serial pass over
 /// the ranks in depth order would assign them.
-pub(crate) fn bin_into(splats: &[Splat], width: usize, height: usize, out: &mut Bins) {
+///
+/// `records` gets one record of `stride` floats per depth rank, written by
+/// `fill(record, position, splat)` in the pass that reads each splat for
+/// its tile rectangle anyway (so the splats are read at random once, not
+/// twice).
+pub(crate) fn bin_into<F>(
+    splats: &[Splat],
+    width: usize,
+    height: usize,
+    out: &mut Bins,
+    records: &mut [f32],
+    stride: usize,
+    fill: F,
+) where
+    F: Fn(&mut [f32], u32, &Splat) + Sync,
+{
     let mut sc = SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
-    bin_with(splats, width, height, &mut sc, out);
+    bin_with(splats, width, height, &mut sc, out, records, stride, fill);
     SCRATCH.with(|c| *c.borrow_mut() = sc);
 }
 
-fn bin_with(splats: &[Splat], width: usize, height: usize, sc: &mut Scratch, out: &mut Bins) {
+#[allow(clippy::too_many_arguments)]
+fn bin_with<F>(
+    splats: &[Splat],
+    width: usize,
+    height: usize,
+    sc: &mut Scratch,
+    out: &mut Bins,
+    records: &mut [f32],
+    stride: usize,
+    fill: F,
+) where
+    F: Fn(&mut [f32], u32, &Splat) + Sync,
+{
+    assert_eq!(records.len(), splats.len() * stride, "one record per splat");
     let tiles_x = width.div_ceil(TILE);
     let tiles_y = height.div_ceil(TILE);
     let ntiles = tiles_x * tiles_y;
     depth_keys(splats, &mut sc.src, &mut sc.dst);
-    // Order and tile rectangle per depth rank (one read of each splat).
+    // Order, tile rectangle and record per depth rank (one read of each
+    // splat).
     sc.src
         .par_iter()
-        .map(|k| {
+        .zip(records.par_chunks_mut(stride.max(1)))
+        .map(|(k, rec)| {
             let k = k.load(Ordering::Relaxed);
             let pos = (k & 0xffff_ffff) as u32;
-            let [x0, x1, y0, y1] = tile_rect(&splats[pos as usize]);
+            let s = &splats[pos as usize];
+            fill(rec, pos, s);
+            let [x0, x1, y0, y1] = tile_rect(s);
             (pos, [x0 as u32, x1 as u32, y0 as u32, y1 as u32])
         })
         .unzip_into_vecs(&mut out.order, &mut sc.rects);
@@ -383,7 +424,13 @@ mod tests {
                 .collect();
             // Each binning reuses the buffers of the one before (a different
             // size, stale contents): they must not show in the result.
-            bin_into(&splats, w, h, &mut prev);
+            let mut recs = vec![0.0; splats.len()];
+            bin_into(&splats, w, h, &mut prev, &mut recs, 1, |r, pos, _| {
+                r[0] = f32::from_bits(pos)
+            });
+            // Each rank's record was filled from its own splat.
+            let got: Vec<u32> = recs.iter().map(|r| r.to_bits()).collect();
+            assert_eq!(got, prev.order);
             let a = prev.clone();
             let b = reference_bin(&splats, w, h);
             assert_eq!(

@@ -317,9 +317,18 @@ pub fn render(
     let t1 = Instant::now();
     let (w, h) = (intr.width, intr.height);
     let mut bins = std::mem::take(&mut rec.bins);
-    bin::bin_into(&splats, w, h, &mut bins);
+    // Every float of every record is written by the binning.
+    let mut records = pool::take_for_overwrite(splats.len() * R_STRIDE);
+    bin::bin_into(
+        &splats,
+        w,
+        h,
+        &mut bins,
+        &mut records,
+        R_STRIDE,
+        pack_record,
+    );
     let nfp = forward::padded(layout.nfeat);
-    let records = pack(&splats, &bins);
     let feats = pack_features(map, &layout, &ids, &splats, nfp);
     let t2 = Instant::now();
     let (out, final_t, last, blends, wins) =
@@ -363,32 +372,22 @@ fn split_by_counts<'a, T>(v: &'a mut [T], counts: &[usize]) -> Vec<&'a mut [T]> 
     parts
 }
 
-/// Packs one record per visible splat, in depth-rank order (the order of
-/// [`Bins::inst_splat`]'s indices, so a tile's records are read in
-/// ascending memory order).
-fn pack(splats: &[Splat], bins: &Bins) -> Vec<f32> {
-    // Every float of every record is written below.
-    let mut records = pool::take_for_overwrite(bins.order.len() * R_STRIDE);
-    records
-        .par_chunks_mut(R_STRIDE)
-        .with_min_len(1024)
-        .zip(bins.order.par_iter())
-        .for_each(|(rec, &pos)| {
-            let s = &splats[pos as usize];
-            rec[R_PX] = s.px;
-            rec[R_PY] = s.py;
-            rec[R_QA] = s.conic[0];
-            rec[R_QB] = s.conic[1];
-            rec[R_QC] = s.conic[2];
-            rec[R_O] = s.opacity;
-            rec[R_X0] = s.bbox[0] as f32;
-            rec[R_X1] = s.bbox[1] as f32;
-            rec[R_Y0] = s.bbox[2] as f32;
-            rec[R_Y1] = s.bbox[3] as f32;
-            rec[R_ROW] = f32::from_bits(pos);
-            rec[R_TAU..R_IQA + 1].copy_from_slice(&s.span);
-        });
-    records
+/// Writes the packed record of the splat at `pos` of the projected list
+/// (records are in depth-rank order, the order of [`Bins::inst_splat`]'s
+/// indices, so a tile's records are read in ascending memory order).
+fn pack_record(rec: &mut [f32], pos: u32, s: &Splat) {
+    rec[R_PX] = s.px;
+    rec[R_PY] = s.py;
+    rec[R_QA] = s.conic[0];
+    rec[R_QB] = s.conic[1];
+    rec[R_QC] = s.conic[2];
+    rec[R_O] = s.opacity;
+    rec[R_X0] = s.bbox[0] as f32;
+    rec[R_X1] = s.bbox[1] as f32;
+    rec[R_Y0] = s.bbox[2] as f32;
+    rec[R_Y1] = s.bbox[3] as f32;
+    rec[R_ROW] = f32::from_bits(pos);
+    rec[R_TAU..R_IQA + 1].copy_from_slice(&s.span);
 }
 
 /// Features of each projected splat, one padded row of `nfp` per position
