@@ -175,24 +175,8 @@ pub(crate) fn bin_into<F>(
 ) where
     F: Fn(&mut [f32], u32, &Splat) + Sync,
 {
-    let mut sc = SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
-    bin_with(splats, width, height, &mut sc, out, records, stride, fill);
-    SCRATCH.with(|c| *c.borrow_mut() = sc);
-}
-
-#[allow(clippy::too_many_arguments)]
-fn bin_with<F>(
-    splats: &[Splat],
-    width: usize,
-    height: usize,
-    sc: &mut Scratch,
-    out: &mut Bins,
-    records: &mut [f32],
-    stride: usize,
-    fill: F,
-) where
-    F: Fn(&mut [f32], u32, &Splat) + Sync,
-{
+    let mut scratch = SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    let sc = &mut scratch;
     assert_eq!(records.len(), splats.len() * stride, "one record per splat");
     let tiles_x = width.div_ceil(TILE);
     let tiles_y = height.div_ceil(TILE);
@@ -323,6 +307,7 @@ fn bin_with<F>(
         .collect_into_vec(&mut out.inst_splat);
     out.tiles_x = tiles_x;
     out.tiles_y = tiles_y;
+    SCRATCH.with(|c| *c.borrow_mut() = scratch);
 }
 
 #[cfg(test)]
