@@ -24,13 +24,22 @@ static POOL: Mutex<Vec<Vec<f32>>> = Mutex::new(Vec::new());
 /// A vector of `len` floats with unspecified (finite, initialised) contents,
 /// for callers that overwrite every element: skips the zero fill.
 pub(crate) fn take_for_overwrite(len: usize) -> Vec<f32> {
-    let mut v = recycled(len);
+    reuse_for_overwrite(recycled(len), len)
+}
+
+/// `v` resized to `len` elements with unspecified contents (its old ones,
+/// then `T::default()` where it grows), for callers that overwrite every
+/// element: only growth writes anything. Without the capacity it is a
+/// fresh [`par_zeroed`] vector (its pages faulted in on every core).
+pub(crate) fn reuse_for_overwrite<T: Copy + Default + Send + Sync>(
+    mut v: Vec<T>,
+    len: usize,
+) -> Vec<T> {
     if v.capacity() < len {
-        // Fresh pages: fault them in on every core.
         return par_zeroed(len);
     }
     v.truncate(len);
-    v.resize(len, 0.0);
+    v.resize(len, T::default());
     v
 }
 

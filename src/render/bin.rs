@@ -145,7 +145,7 @@ pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
         &mut out,
         &mut recs,
         1,
-        |r, pos, _| r[0] = pos as f32,
+        |r, pos, _| r[0] = f32::from_bits(pos),
     );
     out
 }
@@ -177,7 +177,10 @@ pub(crate) fn bin_into<F>(
 {
     let mut scratch = SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
     let sc = &mut scratch;
-    assert_eq!(records.len(), splats.len() * stride, "one record per splat");
+    assert!(
+        stride > 0 && records.len() == splats.len() * stride,
+        "one record of `stride` > 0 floats per splat"
+    );
     let tiles_x = width.div_ceil(TILE);
     let tiles_y = height.div_ceil(TILE);
     let ntiles = tiles_x * tiles_y;
@@ -186,7 +189,7 @@ pub(crate) fn bin_into<F>(
     // splat).
     sc.src
         .par_iter()
-        .zip(records.par_chunks_mut(stride.max(1)))
+        .zip(records.par_chunks_mut(stride))
         .map(|(k, rec)| {
             let k = k.load(Ordering::Relaxed);
             let pos = (k & 0xffff_ffff) as u32;
@@ -268,9 +271,8 @@ pub(crate) fn bin_into<F>(
     }
     let inst = &sc.inst;
     // Every entry is written below (each chunk fills its own stretch).
+    out.splat_slots = crate::pool::reuse_for_overwrite(std::mem::take(&mut out.splat_slots), total);
     let splat_slots = &mut out.splat_slots;
-    splat_slots.truncate(total);
-    splat_slots.resize(total, 0);
     // Chunk j owns splat_slots[splat_offsets[j·CHUNK]..] up to the next chunk.
     let mut parts: Vec<&mut [u32]> = Vec::with_capacity(cursors.len());
     let mut rest = &mut splat_slots[..];

@@ -297,11 +297,8 @@ pub fn render(
     // survivors (Gaussian order) and their splats in its own stretch of
     // `ids` and `splats`, so every entry of both is written.
     let nids = counts.iter().sum();
-    let mut ids = std::mem::take(&mut rec.ids);
-    ids.truncate(nids);
-    ids.resize(nids, 0);
-    splats.truncate(nids);
-    splats.resize(nids, Splat::default());
+    let mut ids = pool::reuse_for_overwrite(std::mem::take(&mut rec.ids), nids);
+    splats = pool::reuse_for_overwrite(splats, nids);
     split_by_counts(&mut ids, &counts)
         .into_par_iter()
         .zip(split_by_counts(&mut splats, &counts))

@@ -89,13 +89,7 @@ pub(crate) fn rasterize(
     ];
     let mut final_t = pool::take_for_overwrite(w * h);
     // Every pixel of it is written by its tile below.
-    let mut last = rec.last;
-    if last.capacity() >= w * h {
-        last.truncate(w * h);
-        last.resize(w * h, 0);
-    } else {
-        last = pool::par_zeroed::<u32>(w * h);
-    }
+    let mut last = pool::reuse_for_overwrite(rec.last, w * h);
     let mut old_wins = rec.wins.into_iter();
     let (tiles_x, tiles_y) = (bins.tiles_x, bins.tiles_y);
     let tasks_x = tiles_x.div_ceil(TASK_TILES);

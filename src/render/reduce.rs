@@ -139,9 +139,10 @@ pub(crate) fn reduce(
     // (Kept per thread: a fresh buffer this size every frame costs its
     // page faults again. `order` is a permutation, so every entry is
     // written.)
-    let mut rank_of = RANK_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
-    rank_of.truncate(nvis);
-    rank_of.resize(nvis, 0);
+    let mut rank_of = crate::pool::reuse_for_overwrite(
+        RANK_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut())),
+        nvis,
+    );
     for (rank, &pos) in bins.order.iter().enumerate() {
         rank_of[pos as usize] = rank as u32;
     }
