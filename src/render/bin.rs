@@ -272,18 +272,12 @@ pub(crate) fn bin_into<F>(
     let inst = &sc.inst;
     // Every entry is written below (each chunk fills its own stretch).
     out.splat_slots = crate::pool::reuse_for_overwrite(std::mem::take(&mut out.splat_slots), total);
-    let splat_slots = &mut out.splat_slots;
     // Chunk j owns splat_slots[splat_offsets[j·CHUNK]..] up to the next chunk.
-    let mut parts: Vec<&mut [u32]> = Vec::with_capacity(cursors.len());
-    let mut rest = &mut splat_slots[..];
-    for j in 0..cursors.len() {
+    let lens = (0..cursors.len()).map(|j| {
         let end = ((j + 1) * CHUNK).min(rects.len());
-        let n = splat_offsets[end] - splat_offsets[j * CHUNK];
-        let (a, b) = std::mem::take(&mut rest).split_at_mut(n);
-        parts.push(a);
-        rest = b;
-    }
-    parts
+        splat_offsets[end] - splat_offsets[j * CHUNK]
+    });
+    super::split_lens(&mut out.splat_slots, lens)
         .into_par_iter()
         .zip(cursors.into_par_iter())
         .enumerate()

@@ -123,14 +123,12 @@ pub(crate) fn backward(
     // No clear: only the newly grown tail is zero-filled (50 MB memset saved).
     inst_grads.resize(bins.inst_splat.len() * gstride, 0.0);
     // Disjoint per-tile output slices, split in tile order.
-    let mut slices: Vec<&mut [f32]> = Vec::with_capacity(ntiles);
-    let mut rest = &mut inst_grads[..];
-    for t in 0..ntiles {
-        let n = (bins.tile_offsets[t + 1] - bins.tile_offsets[t]) * gstride;
-        let (a, b) = rest.split_at_mut(n);
-        slices.push(a);
-        rest = b;
-    }
+    let slices = super::split_lens(
+        &mut inst_grads,
+        bins.tile_offsets
+            .windows(2)
+            .map(|o| (o[1] - o[0]) * gstride),
+    );
     let nap = forward::padded(nact);
     let new_scratch = || Scratch {
         // Padding channels (≥ nact) stay zero: only active ones are written.

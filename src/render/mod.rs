@@ -299,9 +299,9 @@ pub fn render(
     let nids = counts.iter().sum();
     let mut ids = pool::reuse_for_overwrite(std::mem::take(&mut rec.ids), nids);
     splats = pool::reuse_for_overwrite(splats, nids);
-    split_by_counts(&mut ids, &counts)
+    split_lens(&mut ids, counts.iter().copied())
         .into_par_iter()
-        .zip(split_by_counts(&mut splats, &counts))
+        .zip(split_lens(&mut splats, counts.iter().copied()))
         .zip(projected.par_chunks(PCHUNK))
         .enumerate()
         .for_each(|(j, ((oi, os), ch))| {
@@ -356,13 +356,15 @@ pub fn render(
     Ok((out, saved))
 }
 
-/// `v` cut into consecutive pieces of `counts[i]` elements (which must sum
-/// to at most `v.len()`).
-fn split_by_counts<'a, T>(v: &'a mut [T], counts: &[usize]) -> Vec<&'a mut [T]> {
-    let mut parts = Vec::with_capacity(counts.len());
+/// `v` cut into consecutive pieces of the given lengths (which must sum to
+/// at most `v.len()`): disjoint slices for parallel tasks that each write
+/// their own stretch.
+pub(crate) fn split_lens<T>(v: &mut [T], lens: impl IntoIterator<Item = usize>) -> Vec<&mut [T]> {
+    let lens = lens.into_iter();
+    let mut parts = Vec::with_capacity(lens.size_hint().0);
     let mut rest = v;
-    for &c in counts {
-        let (a, b) = std::mem::take(&mut rest).split_at_mut(c);
+    for n in lens {
+        let (a, b) = std::mem::take(&mut rest).split_at_mut(n);
         parts.push(a);
         rest = b;
     }

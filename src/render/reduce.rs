@@ -67,15 +67,9 @@ impl Part<'_> {
 /// Splits `v` (`k` floats per Gaussian) into the id ranges starting at `cuts`
 /// (ascending, `cuts[0] = 0`; the last range runs to the end).
 fn split_by_id<'a>(v: &'a mut [f32], k: usize, cuts: &[usize]) -> Vec<&'a mut [f32]> {
-    let mut out = Vec::with_capacity(cuts.len());
-    let mut rest = v;
-    for w in cuts.windows(2) {
-        let (a, b) = std::mem::take(&mut rest).split_at_mut((w[1] - w[0]) * k);
-        out.push(a);
-        rest = b;
-    }
-    out.push(rest);
-    out
+    let last = v.len() - cuts.last().map_or(0, |&c| c * k);
+    let lens = cuts.windows(2).map(|w| (w[1] - w[0]) * k);
+    super::split_lens(v, lens.chain([last]))
 }
 
 /// A run of active channels whose gradients go to consecutive entries of
