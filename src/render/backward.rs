@@ -66,7 +66,7 @@ pub(crate) fn backward_tile(inp: &TileIn, out: &mut [f32]) {
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 unsafe fn backward_tile_avx2(inp: &TileIn, out: &mut [f32]) {
     backward_tile_impl::<simd::Avx>(inp, out)
 }

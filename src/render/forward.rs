@@ -11,7 +11,8 @@ use super::bin::{TILE, TILE_PIXELS};
 use super::simd::Level;
 use super::simd::{self, Simd};
 use super::window::{
-    LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, T_MIN, Win, alpha_win, win_xy, windows,
+    LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, T_MIN, WIN_BUF, Win, alpha_win, win_xy,
+    windows,
 };
 
 /// Record layout of a packed splat (f32 each; one record per visible splat,
@@ -22,6 +23,8 @@ pub(crate) const R_QA: usize = 2;
 pub(crate) const R_QB: usize = 3;
 pub(crate) const R_QC: usize = 4;
 pub(crate) const R_O: usize = 5;
+/// The pixel box (first and last column, first and last row), as `u32`
+/// bits.
 pub(crate) const R_X0: usize = 6;
 pub(crate) const R_X1: usize = 7;
 pub(crate) const R_Y0: usize = 8;
@@ -212,7 +215,7 @@ pub(crate) fn render_tile(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 #[allow(clippy::too_many_arguments)]
 unsafe fn render_tile_avx2(
     records: &[f32],
@@ -272,9 +275,12 @@ fn tile_kernel<S: Simd, const NB: usize>(
 ) {
     out.wins.wins.clear();
     out.wins.end.clear();
-    let acc = &mut out.acc;
-    acc.clear();
-    acc.resize(nfp * TILE_PIXELS, 0.0);
+    out.acc.clear();
+    out.acc.resize(nfp * TILE_PIXELS, 0.0);
+    // A slice local to this function (its pointer and length stay in
+    // registers: stores through it cannot move them), of a length known at
+    // compile time for a fixed block count.
+    let acc = &mut out.acc[..if NB == 0 { nfp } else { NB * FEAT_BLOCK } * TILE_PIXELS];
     // A pixel that stopped holds its final T negated in `t`, one outside
     // the image (or padding) holds 0: either way T ≤ 0, so it takes no more
     // weight, and an active pixel has T ≥ 1e-4 > 0. Padded rows (see
@@ -289,7 +295,7 @@ fn tile_kernel<S: Simd, const NB: usize>(
         }
     }
     let mut blends = 0u64;
-    let mut wins = [0u32; MAX_WINS];
+    let mut wins = [0u32; WIN_BUF];
     // The current splat's blends, packed: weight and tile pixel index (as
     // `u32` bits), one slot per blended pixel (plus room for the last
     // window's unspecified tail, see [`Simd::compress`]).
@@ -307,8 +313,8 @@ fn tile_kernel<S: Simd, const NB: usize>(
         }
         let rec = rec_of(k);
         let sp = SplatRec::read(rec);
-        let y0 = (rec[R_Y0] as usize).max(oy);
-        let y1 = (rec[R_Y1] as usize).min(oy + TILE - 1);
+        let y0 = (rec[R_Y0].to_bits() as usize).max(oy);
+        let y1 = (rec[R_Y1].to_bits() as usize).min(oy + TILE - 1);
         let span = Span::new(&sp, ox);
         let row = rec_row(rec);
         let feat = &feats[row * nfp..(row + 1) * nfp];
@@ -378,7 +384,8 @@ fn tile_kernel<S: Simd, const NB: usize>(
         // (splats are small, so most lanes of a window are off). Blended
         // pixels are inside the tile (padding has T = 0).
         for (&w, &pb) in bw[..nb].iter().zip(&bp[..nb]) {
-            let p = pb.to_bits() as usize;
+            // Always below TILE_PIXELS; the mask lets the compiler see it.
+            let p = pb.to_bits() as usize & (TILE_PIXELS - 1);
             if NB == 0 {
                 axpy_blocks(&mut acc[p * nfp..(p + 1) * nfp], w, feat);
             } else {
@@ -427,10 +434,11 @@ pub(crate) fn test_tile(nfeat: usize) -> (Vec<f32>, Vec<f32>, usize) {
         r[R_QB] = 0.03 * ((k % 5) as f32 - 2.0);
         r[R_QC] = 0.3 - 0.004 * f;
         r[R_O] = 0.3 + 0.017 * f;
-        r[R_X0] = (r[R_PX] - 6.0).ceil().max(0.0);
-        r[R_X1] = (r[R_PX] + 6.0).floor().min(15.0);
-        r[R_Y0] = (r[R_PY] - 6.0).ceil().max(0.0);
-        r[R_Y1] = (r[R_PY] + 6.0).floor().min(15.0);
+        let int = |v: f32| f32::from_bits(v as u32);
+        r[R_X0] = int((r[R_PX] - 6.0).ceil().max(0.0));
+        r[R_X1] = int((r[R_PX] + 6.0).floor().min(15.0));
+        r[R_Y0] = int((r[R_PY] - 6.0).ceil().max(0.0));
+        r[R_Y1] = int((r[R_PY] + 6.0).floor().min(15.0));
         let sc = super::window::span_consts(r[R_QA], r[R_QB], r[R_QC], r[R_O]);
         r[R_TAU..R_IQA + 1].copy_from_slice(&sc);
         // Ranks in reverse so the feature lookup is exercised.

@@ -381,10 +381,10 @@ fn pack_record(rec: &mut [f32], pos: u32, s: &Splat) {
     rec[R_QB] = s.conic[1];
     rec[R_QC] = s.conic[2];
     rec[R_O] = s.opacity;
-    rec[R_X0] = s.bbox[0] as f32;
-    rec[R_X1] = s.bbox[1] as f32;
-    rec[R_Y0] = s.bbox[2] as f32;
-    rec[R_Y1] = s.bbox[3] as f32;
+    rec[R_X0] = f32::from_bits(s.bbox[0]);
+    rec[R_X1] = f32::from_bits(s.bbox[1]);
+    rec[R_Y0] = f32::from_bits(s.bbox[2]);
+    rec[R_Y1] = f32::from_bits(s.bbox[3]);
     rec[R_ROW] = f32::from_bits(pos);
     rec[R_TAU..R_IQA + 1].copy_from_slice(&s.span);
 }

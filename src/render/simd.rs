@@ -33,7 +33,8 @@ pub(crate) fn level() -> Level {
 fn detect() -> Level {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::is_x86_feature_detected!("avx2") {
+        // Every AVX2 CPU has POPCNT; the kernels' builds use both.
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("popcnt") {
             return Level::Avx2;
         }
     }

@@ -52,6 +52,9 @@ pub(crate) struct SplatRec {
     pub qb: f32,
     pub qc: f32,
     pub o: f32,
+    /// The pixel box's first and last column, as integers and as floats.
+    pub ix0: u32,
+    pub ix1: u32,
     pub bx0: f32,
     pub bx1: f32,
     /// [`span_consts`] of the splat: σ threshold ln(255·o) with slack,
@@ -73,15 +76,18 @@ pub(crate) fn span_consts(qa: f32, qb: f32, qc: f32, o: f32) -> [f32; 3] {
 impl SplatRec {
     #[inline(always)]
     pub fn read(rec: &[f32]) -> Self {
+        let (ix0, ix1) = (rec[R_X0].to_bits(), rec[R_X1].to_bits());
         Self {
+            ix0,
+            ix1,
             px: rec[R_PX],
             py: rec[R_PY],
             qa: rec[R_QA],
             qb: rec[R_QB],
             qc: rec[R_QC],
             o: rec[R_O],
-            bx0: rec[R_X0],
-            bx1: rec[R_X1],
+            bx0: ix0 as f32,
+            bx1: ix1 as f32,
             tau: rec[R_TAU],
             schur: rec[R_SCHUR],
             inv_qa: rec[R_IQA],
@@ -112,8 +118,8 @@ impl Span {
     #[inline(always)]
     pub fn new(s: &SplatRec, ox: usize) -> Self {
         Self {
-            x0: (s.bx0 as usize).max(ox),
-            x1: (s.bx1 as usize).min(ox + TILE - 1),
+            x0: (s.ix0 as usize).max(ox),
+            x1: (s.ix1 as usize).min(ox + TILE - 1),
         }
     }
 
@@ -241,10 +247,13 @@ impl Win {
 
 /// Most windows one splat can need in one tile (two per row).
 pub(crate) const MAX_WINS: usize = 2 * TILE;
+/// Size of the buffer [`windows`] writes: room for the last row's four
+/// slots past the last window.
+pub(crate) const WIN_BUF: usize = MAX_WINS + HALF / 2;
 
 /// Windows covering every pixel of rows `y0..=y1` (rows of the tile at
 /// origin (`ox`, `oy`)) that [`Span::cols_tile`] keeps, written packed (see
-/// [`Win::pack`]) to `wins`; returns how many.
+/// [`Win::pack`]) to `wins[..n]`; returns `n` (what follows is scratch).
 ///
 /// Every kept row is cut into aligned half windows (columns `4h..4h + 3`
 /// from the half holding its first kept column to the one holding its
@@ -261,7 +270,7 @@ pub(crate) fn windows(
     oy: usize,
     y0: usize,
     y1: usize,
-    wins: &mut [u32; MAX_WINS],
+    wins: &mut [u32; WIN_BUF],
 ) -> usize {
     let (c0s, c1s, oks) = span.cols_tile(s, ox, oy);
     // Per row, on lane arrays (so it vectorises): its first half as
@@ -282,25 +291,26 @@ pub(crate) fn windows(
         first[r] = (word + INT_MAGIC).to_bits().wrapping_sub(INT_BITS);
         count[r] = (cnt + INT_MAGIC).to_bits().wrapping_sub(INT_BITS);
     }
-    // Halves as `column | row << 8`; four slots per row are always written
-    // (one 8-byte pattern: the first half and the next three) and the
-    // count only advances over the row's real ones.
-    let mut halves = [0u16; 2 * MAX_WINS + HALF];
+    // Halves as `column | row << 8`, written as little-endian bytes straight
+    // into `wins`, two halves per window (no copy): four slots per row are
+    // always written (one 8-byte pattern: the first half and the next
+    // three) and the count only advances over the row's real ones.
+    let bytes: &mut [u8] = bytemuck::cast_slice_mut(&mut wins[..]);
     let mut n = 0;
     for r in y0 - oy..=y1 - oy {
         let pat = u64::from(first[r] & 0xffff)
             .wrapping_mul(0x0001_0001_0001_0001)
             .wrapping_add(0x000C_0008_0004_0000);
-        for (i, h) in halves[n..n + HALF].iter_mut().enumerate() {
-            *h = (pat >> (16 * i)) as u16;
-        }
+        bytes[2 * n..2 * n + 8].copy_from_slice(&pat.to_le_bytes());
         n += count[r] as usize;
     }
     // The partner of an odd last half: row 0, first padding column.
-    halves[n] = TILE as u16;
+    bytes[2 * n..2 * n + 2].copy_from_slice(&(TILE as u16).to_le_bytes());
     let nw = n.div_ceil(2);
-    for (j, w) in wins[..nw].iter_mut().enumerate() {
-        *w = halves[2 * j] as u32 | (halves[2 * j + 1] as u32) << 16;
+    if cfg!(target_endian = "big") {
+        for w in &mut wins[..nw] {
+            *w = u32::from_le(*w);
+        }
     }
     nw
 }
@@ -384,6 +394,8 @@ mod tests {
                 qb,
                 qc,
                 o,
+                ix0: (px - 30.0).ceil().max(0.0) as u32,
+                ix1: (px + 30.0).floor().min(200.0) as u32,
                 bx0: (px - 30.0).ceil().max(0.0),
                 bx1: (px + 30.0).floor().min(200.0),
                 tau,
@@ -391,7 +403,7 @@ mod tests {
                 inv_qa,
             };
             let span = Span::new(&sp, ox);
-            let mut wins = [0u32; MAX_WINS];
+            let mut wins = [0u32; WIN_BUF];
             // Every other splat: a random band of rows (as a bbox clipped
             // to the tile gives).
             let (r0, r1) = if rnd() < 0.5 {
