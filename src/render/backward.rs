@@ -28,6 +28,10 @@ pub(crate) const G_QC: usize = 4;
 pub(crate) const G_O: usize = 5;
 pub(crate) const G_FEAT: usize = 6;
 
+/// Length of the per-pixel G·f scratch: the padded tile state rounded up
+/// to a power of two.
+const GFP_LEN: usize = PADDED_PIXELS.next_power_of_two();
+
 /// Inputs of one tile's backward.
 pub(crate) struct TileIn<'a> {
     /// One packed record per splat, and the tile's instances (record
@@ -75,10 +79,13 @@ unsafe fn backward_tile_avx2(inp: &TileIn, out: &mut [f32]) {
 /// the common small channel counts (so the compiler keeps it in registers
 /// across a splat's pixels), a vector otherwise.
 trait Blocks<V: Copy>: AsRef<[V]> + AsMut<[V]> {
+    /// The block count, where it is fixed (0: any).
+    const N: usize;
     fn filled(nb: usize, v: V) -> Self;
 }
 
 impl<V: Copy, const N: usize> Blocks<V> for [V; N] {
+    const N: usize = N;
     #[inline(always)]
     fn filled(_: usize, v: V) -> Self {
         [v; N]
@@ -86,6 +93,7 @@ impl<V: Copy, const N: usize> Blocks<V> for [V; N] {
 }
 
 impl<V: Copy> Blocks<V> for Vec<V> {
+    const N: usize = 0;
     #[inline(always)]
     fn filled(nb: usize, v: V) -> Self {
         vec![v; nb]
@@ -180,7 +188,13 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
     // `u32` bits); and G·f per padded pixel, read back per window.
     let mut bw = [0.0f32; MAX_WINS * LANES + LANES];
     let mut bpq = [0.0f32; MAX_WINS * LANES + LANES];
-    let mut gfp = [0.0f32; PADDED_PIXELS];
+    // (Indexed by a value masked to 9 bits, so the bounds check is
+    // provably true.)
+    let mut gfp = [0.0f32; GFP_LEN];
+    // Compile-time lengths where the block count is fixed, so indexing
+    // by a masked pixel index needs no bounds check.
+    let nap = if B::N == 0 { nap } else { B::N * FEAT_BLOCK };
+    let g = &g[..nap * TILE_PIXELS];
     for k in (0..kmax).rev() {
         // The records go to a buffer of tens of MB that is not in cache:
         // fetch an earlier splat's record ahead so the stores do not wait.
@@ -274,7 +288,9 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
         // window (the order of the ∂L/∂f sums).
         for (&wl, &pq) in bw[..nb].iter().zip(&bpq[..nb]) {
             let pq = pq.to_bits() as usize;
-            let (p, q) = (pq & 0xffff, pq >> 16);
+            // Always below TILE_PIXELS and PADDED_PIXELS; the masks let
+            // the compiler see it.
+            let (p, q) = (pq & (TILE_PIXELS - 1), (pq >> 16) & (GFP_LEN - 1));
             let w = S::splat(wl);
             let gp = &g[p * nap..(p + 1) * nap];
             let (fb, db) = (fa.as_ref(), dfeat.as_mut());
