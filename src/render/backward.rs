@@ -15,7 +15,7 @@ use super::forward::{
 };
 use super::simd::{self, Simd};
 use super::window::{
-    ALPHA_MAX, HALF, LANES, MAX_WINS, PADDED_PIXELS, ROW, SplatRec, Win, alpha_win, win_xy,
+    ALPHA_MAX, LANES, MAX_WINS, PADDED_PIXELS, ROW, SplatRec, TileGrid, Win, alpha_win, win_xy,
 };
 
 /// Gradient record of one splat instance: ∂L/∂(px, py, Qa, Qb, Qc, o), then
@@ -118,7 +118,7 @@ struct WinState<V> {
 impl<V: Copy> WinState<V> {
     fn new(z: V) -> Self {
         Self {
-            win: Win::row(0, 0),
+            win: Win::unpack(0),
             on: z,
             mask: 0,
             alpha: z,
@@ -175,6 +175,9 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
         lastf[q] = inp.last[p] as f32;
     }
     let mut gs = [0.0f32; PADDED_PIXELS];
+    // Pixel coordinates per padded offset `q`, and `p | q << 16` for the
+    // tile pixel index `p` (both below 2¹⁶).
+    let grid = TileGrid::new(ox, oy, |q, p| (p | q << 16) as u32);
     let kmax = inp.last.iter().copied().max().unwrap_or(0) as usize;
     // Per splat: its active features (padded) and ∂L/∂feature accumulators.
     // Channels past `nact` stay 0 in `fa`, so they add nothing.
@@ -248,9 +251,9 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
         let nw = wins.len();
         let mut nb = 0;
         for (ws, &packed) in st.iter_mut().zip(wins) {
-            let win = Win::unpack(packed, oy);
-            let (q0, q1) = win.q(oy);
-            let xy = win_xy::<S>(&sp, ox, &win);
+            let win = Win::unpack(packed);
+            let (q0, q1) = (win.qa, win.qb);
+            let xy = win_xy::<S>(&sp, &grid, &win);
             let (alpha, e) = alpha_win::<S>(&sp, &xy);
             // Active: blended in the forward (valid and not after the last).
             let later = S::le(kk, S::load2(&lastf, q0, q1));
@@ -266,15 +269,7 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
             let w = S::and(S::mul(alpha, tk), on);
             ws.mask = S::movemask(on);
             (ws.on, ws.alpha, ws.e, ws.inv, ws.tk, ws.w) = (on, alpha, e, inv, tk, w);
-            // A second half follows the first in (row, column) order, so
-            // both of its bases are at least `HALF`: no borrow between the
-            // two 16-bit fields.
-            let [p0, p1] = win.pixel_bases(oy);
-            let pq = S::index_halves(
-                (p0 | q0 << 16) as u32,
-                (p1 | (q1 - HALF) << 16) as u32,
-                0x1_0001,
-            );
+            let pq = S::load2(&grid.idx, q0, q1);
             S::compress(w, ws.mask, &mut bw, nb);
             S::compress(pq, ws.mask, &mut bpq, nb);
             nb += ws.mask.count_ones() as usize;
@@ -305,8 +300,8 @@ fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
             gfp[q] = S::hsum(s8);
         }
         for ws in &st[..nw] {
-            let (q0, q1) = ws.win.q(oy);
-            let xy = win_xy::<S>(&sp, ox, &ws.win);
+            let (q0, q1) = (ws.win.qa, ws.win.qb);
+            let xy = win_xy::<S>(&sp, &grid, &ws.win);
             let (dx, dy) = (xy.dx, xy.dy);
             let (alpha, e) = (ws.alpha, ws.e);
             // Inactive lanes read stale (or never written) values: masked.

@@ -11,8 +11,8 @@ use super::bin::{TILE, TILE_PIXELS};
 use super::simd::Level;
 use super::simd::{self, Simd};
 use super::window::{
-    LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, T_MIN, WIN_BUF, Win, alpha_win, win_xy,
-    windows,
+    LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, T_MIN, TileGrid, WIN_BUF, Win, alpha_win,
+    win_xy, windows,
 };
 
 /// Record layout of a packed splat (f32 each; one record per visible splat,
@@ -295,6 +295,8 @@ fn tile_kernel<S: Simd, const NB: usize>(
         }
     }
     let mut blends = 0u64;
+    // Pixel coordinates and tile pixel indices per padded offset.
+    let grid = TileGrid::new(ox, oy, |_, p| p as u32);
     let mut wins = [0u32; WIN_BUF];
     // The current splat's blends, packed: weight and tile pixel index (as
     // `u32` bits), one slot per blended pixel (plus room for the last
@@ -346,9 +348,9 @@ fn tile_kernel<S: Simd, const NB: usize>(
         // one per window).
         let mut nb = 0;
         for &packed in &wins[..nw] {
-            let win = &Win::unpack(packed, oy);
-            let (alpha, _) = alpha_win::<S>(&sp, &win_xy::<S>(&sp, ox, win));
-            let (qa, qb) = win.q(oy);
+            let win = &Win::unpack(packed);
+            let (alpha, _) = alpha_win::<S>(&sp, &win_xy::<S>(&sp, &grid, win));
+            let (qa, qb) = (win.qa, win.qb);
             let tt = S::load2(&t, qa, qb);
             // Branch-free lane logic on masks (exact: no arithmetic changes).
             // α = 0 (skipped) or T ≤ 0 (finished) give w ≤ 0, no hit, and
@@ -365,9 +367,8 @@ fn tile_kernel<S: Simd, const NB: usize>(
             let lr = S::load2(&last, qa, qb);
             S::store2(&mut last, qa, qb, S::select(blend, kk, lr));
             let m = S::movemask(blend);
-            let [b0, b1] = win.pixel_bases(oy);
             S::compress(w, m, &mut bw, nb);
-            S::compress(S::index_halves(b0 as u32, b1 as u32, 1), m, &mut bp, nb);
+            S::compress(S::load2(&grid.idx, qa, qb), m, &mut bp, nb);
             nb += m.count_ones() as usize;
             // The backward replays only windows that blended a pixel here
             // (it would find every lane of the others inactive). Nearly all

@@ -76,8 +76,6 @@ pub(crate) trait Simd: Copy {
     fn select(m: Self::V, a: Self::V, b: Self::V) -> Self::V;
     /// Bit `l` set where lane `l`'s sign bit is (for lane masks: where set).
     fn movemask(m: Self::V) -> u32;
-    /// Lanes `0..4` = `a`, lanes `4..8` = `b`.
-    fn halves(a: f32, b: f32) -> Self::V;
     /// Lanes `0..4` from `s[qa..qa + 4]`, lanes `4..8` from `s[qb..qb + 4]`.
     fn load2(s: &[f32], qa: usize, qb: usize) -> Self::V;
     /// Writes what [`Simd::load2`] read (the two halves must not overlap).
@@ -90,10 +88,6 @@ pub(crate) trait Simd: Copy {
     fn sqrt(a: Self::V) -> Self::V;
     fn ceil(a: Self::V) -> Self::V;
     fn floor(a: Self::V) -> Self::V;
-    /// Lane `l` holds the bits `base + l · step` (wrapping), `base` = `a`
-    /// for lanes `0..4` and `b` for lanes `4..8`: per-lane integer indices
-    /// carried in float lanes (moved, never used in arithmetic).
-    fn index_halves(a: u32, b: u32, step: u32) -> Self::V;
     /// The lanes of `v` whose bit is set in `m` (bits `0..8`), in lane
     /// order, stored to `out[at..]`; `out[at..at + 8]` must exist, and the
     /// values after the `m.count_ones()` selected ones are unspecified.
@@ -222,10 +216,6 @@ impl Simd for Portable {
         bits
     }
     #[inline(always)]
-    fn halves(a: f32, b: f32) -> Self::V {
-        std::array::from_fn(|j| if j < W / 2 { a } else { b })
-    }
-    #[inline(always)]
     fn load2(s: &[f32], qa: usize, qb: usize) -> Self::V {
         let mut v = [0.0f32; W];
         v[..W / 2].copy_from_slice(&s[qa..qa + W / 2]);
@@ -252,13 +242,6 @@ impl Simd for Portable {
     #[inline(always)]
     fn floor(a: Self::V) -> Self::V {
         a.map(f32::floor)
-    }
-    #[inline(always)]
-    fn index_halves(a: u32, b: u32, step: u32) -> Self::V {
-        std::array::from_fn(|l| {
-            let base = if l < W / 2 { a } else { b };
-            f32::from_bits(base.wrapping_add(l as u32 * step))
-        })
     }
     #[inline(always)]
     fn compress(v: Self::V, m: u32, out: &mut [f32], at: usize) {
@@ -393,10 +376,6 @@ mod avx {
             unsafe { _mm256_movemask_ps(m) as u32 }
         }
         #[inline(always)]
-        fn halves(a: f32, b: f32) -> Self::V {
-            unsafe { _mm256_set_m128(_mm_set1_ps(b), _mm_set1_ps(a)) }
-        }
-        #[inline(always)]
         fn load2(s: &[f32], qa: usize, qb: usize) -> Self::V {
             let (a, b) = (&s[qa..qa + W / 2], &s[qb..qb + W / 2]);
             unsafe { _mm256_loadu2_m128(b.as_ptr(), a.as_ptr()) }
@@ -426,15 +405,6 @@ mod avx {
         #[inline(always)]
         fn floor(a: Self::V) -> Self::V {
             unsafe { _mm256_round_ps::<{ _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC }>(a) }
-        }
-        #[inline(always)]
-        fn index_halves(a: u32, b: u32, step: u32) -> Self::V {
-            unsafe {
-                let base = _mm256_set_m128i(_mm_set1_epi32(b as i32), _mm_set1_epi32(a as i32));
-                let s = step as i32;
-                let iota = _mm256_setr_epi32(0, s, 2 * s, 3 * s, 4 * s, 5 * s, 6 * s, 7 * s);
-                _mm256_castsi256_ps(_mm256_add_epi32(base, iota))
-            }
         }
         #[inline(always)]
         fn compress(v: Self::V, m: u32, out: &mut [f32], at: usize) {
@@ -547,7 +517,7 @@ mod tests {
     #[test]
     fn compress_selects_lanes_in_order() {
         fn check<S: Simd>() {
-            let v = S::index_halves(100, 100, 1);
+            let v = S::load(&std::array::from_fn(|l| f32::from_bits(100 + l as u32)));
             for m in 0..256u32 {
                 let mut out = [f32::NAN; 2 * W];
                 S::compress(v, m, &mut out, 5);
@@ -623,7 +593,6 @@ mod tests {
                 S::and(x, y),
                 S::andnot(x, y),
                 S::select(m, x, y),
-                S::halves(a[1], b[2]),
                 S::load2(&buf, 1, 2 * W + 3),
                 S::pow2_bits(S::add(x, S::splat(12_582_912.0)), 0x4B40_0000 - 127),
                 S::sqrt(x),
@@ -643,8 +612,7 @@ mod tests {
                 S::compress(x, mm, &mut out, 3);
                 let n = mm.count_ones() as usize;
                 bits.extend(out[3..3 + n].iter().map(|v| v.to_bits()));
-                let idx = S::index_halves(l as u32 * 5, u32::MAX - 2, 0x1_0001);
-                S::compress(idx, mm, &mut out, 0);
+                S::compress(y, mm, &mut out, 0);
                 bits.extend(out[..n].iter().map(|v| v.to_bits()));
             }
             bits.extend(buf.map(f32::to_bits));

@@ -172,76 +172,85 @@ impl Span {
 /// Lanes per half window.
 pub(crate) const HALF: usize = LANES / 2;
 
-/// One window of [`LANES`] pixels of a splat: lanes `0..HALF` are tile-local
-/// columns `ca..` of image row `ya`, lanes `HALF..` columns `cb..` of row
-/// `yb`. [`windows`] makes the halves start at multiples of `HALF` and pairs
-/// consecutive halves, of one row or of two. Which pixels share a window
-/// never changes a pixel's result: each is decided on its own.
+/// One window of [`LANES`] pixels of a splat: lanes `0..HALF` are the
+/// pixels at offsets `qa..qa + HALF` of the padded tile state (see [`ROW`]),
+/// lanes `HALF..` those at `qb..`. [`windows`] makes the halves start at
+/// multiples of `HALF` columns and pairs consecutive halves, of one row or
+/// of two. Which pixels share a window never changes a pixel's result: each
+/// is decided on its own.
 #[derive(Clone, Copy)]
 pub(crate) struct Win {
-    pub ca: usize,
-    pub ya: usize,
-    pub cb: usize,
-    pub yb: usize,
+    pub qa: usize,
+    pub qb: usize,
 }
 
 impl Win {
-    /// `LANES` consecutive pixels of row `y` from column `c`.
+    /// `LANES` consecutive pixels of tile row `r` from tile column `c`.
     #[inline(always)]
-    pub fn row(c: usize, y: usize) -> Self {
+    #[cfg(test)]
+    pub fn row(c: usize, r: usize) -> Self {
         Self {
-            ca: c,
-            ya: y,
-            cb: c + HALF,
-            yb: y,
+            qa: r * ROW + c,
+            qb: r * ROW + c + HALF,
         }
     }
 
-    /// The window as one `u32` (tile-local columns and rows are below 256),
-    /// for the tile origin row `oy`; [`Win::unpack`] inverts it.
+    /// The window as one `u32` (offsets are below 2¹⁶); [`Win::unpack`]
+    /// inverts it.
     #[inline(always)]
     #[cfg(test)]
-    pub fn pack(&self, oy: usize) -> u32 {
-        (self.ca as u32)
-            | (((self.ya - oy) as u32) << 8)
-            | ((self.cb as u32) << 16)
-            | (((self.yb - oy) as u32) << 24)
+    pub fn pack(&self) -> u32 {
+        self.qa as u32 | (self.qb as u32) << 16
     }
 
-    /// The window [`Win::pack`] stored, for the tile origin row `oy`.
+    /// The window [`Win::pack`] stored.
     #[inline(always)]
-    pub fn unpack(v: u32, oy: usize) -> Self {
+    pub fn unpack(v: u32) -> Self {
         Self {
-            ca: (v & 0xff) as usize,
-            ya: oy + ((v >> 8) & 0xff) as usize,
-            cb: ((v >> 16) & 0xff) as usize,
-            yb: oy + (v >> 24) as usize,
+            qa: (v & 0xffff) as usize,
+            qb: (v >> 16) as usize,
         }
     }
 
-    /// Offsets of the two halves in the padded tile state (see [`ROW`]).
-    #[inline(always)]
-    pub fn q(&self, oy: usize) -> (usize, usize) {
-        (
-            (self.ya - oy) * ROW + self.ca,
-            (self.yb - oy) * ROW + self.cb,
-        )
-    }
-
-    /// `pixel(oy, l) = bases[l / HALF].wrapping_add(l)` (a table lookup, not a
-    /// branch per lane; the second base may wrap, the sum does not).
-    #[inline(always)]
-    pub fn pixel_bases(&self, oy: usize) -> [usize; 2] {
-        [
-            (self.ya - oy) * TILE + self.ca,
-            ((self.yb - oy) * TILE + self.cb).wrapping_sub(HALF),
-        ]
-    }
-
-    /// Unpadded tile-local index of lane `l`'s pixel.
+    /// Tile row and column of lane `l`'s pixel.
     #[cfg(test)]
-    pub fn pixel(&self, oy: usize, l: usize) -> usize {
-        self.pixel_bases(oy)[l / HALF].wrapping_add(l)
+    pub fn pixel(&self, l: usize) -> (usize, usize) {
+        let q = if l < HALF {
+            self.qa + l
+        } else {
+            self.qb + l - HALF
+        };
+        (q / ROW, q % ROW)
+    }
+}
+
+/// Per offset `q` of the padded tile state of the tile with origin (`ox`,
+/// `oy`): the image column and row of the pixel centre (exact integers as
+/// f32), and the bits of `index(q, p)` for `p` the unpadded tile pixel index
+/// (`y · TILE + x`; padding columns give values past their row, which only
+/// lanes that never take weight see). Built once per tile, so a window's
+/// coordinates are two loads instead of conversions and shuffles.
+pub(crate) struct TileGrid {
+    pub u: [f32; PADDED_PIXELS],
+    pub v: [f32; PADDED_PIXELS],
+    pub idx: [f32; PADDED_PIXELS],
+}
+
+impl TileGrid {
+    #[inline(always)]
+    pub fn new(ox: usize, oy: usize, index: impl Fn(usize, usize) -> u32) -> Self {
+        let mut g = Self {
+            u: [0.0; PADDED_PIXELS],
+            v: [0.0; PADDED_PIXELS],
+            idx: [0.0; PADDED_PIXELS],
+        };
+        for q in 0..PADDED_PIXELS {
+            let (y, x) = (q / ROW, q % ROW);
+            g.u[q] = (ox + x) as f32;
+            g.v[q] = (oy + y) as f32;
+            g.idx[q] = f32::from_bits(index(q, y * TILE + x));
+        }
+        g
     }
 }
 
@@ -273,8 +282,8 @@ pub(crate) fn windows(
     wins: &mut [u32; WIN_BUF],
 ) -> usize {
     let (c0s, c1s, oks) = span.cols_tile(s, ox, oy);
-    // Per row, on lane arrays (so it vectorises): its first half as
-    // `column | row << 8` and its half count (0 for a rejected row). For a
+    // Per row, on lane arrays (so it vectorises): its first half as its
+    // offset `row · ROW + column` in the padded state, and its half count (0 for a rejected row). For a
     // kept row the columns are integers in 0..TILE, so every value below
     // is an exact small integer, read out of the float's bits (adding
     // 2²³ puts it in the low mantissa bits). A rejected row's first half
@@ -287,14 +296,15 @@ pub(crate) fn windows(
         let h0 = (c0s[r] * 0.25).floor().min((TILE / HALF - 1) as f32);
         let h1 = (c1s[r] * 0.25).floor();
         let cnt = if oks[r] { h1 - h0 + 1.0 } else { 0.0 };
-        let word = h0 * HALF as f32 + (r * 256) as f32;
+        let word = h0 * HALF as f32 + (r * ROW) as f32;
         first[r] = (word + INT_MAGIC).to_bits().wrapping_sub(INT_BITS);
         count[r] = (cnt + INT_MAGIC).to_bits().wrapping_sub(INT_BITS);
     }
-    // Halves as `column | row << 8`, written as little-endian bytes straight
+    // Halves as 16-bit offsets, written as little-endian bytes straight
     // into `wins`, two halves per window (no copy): four slots per row are
     // always written (one 8-byte pattern: the first half and the next
-    // three) and the count only advances over the row's real ones.
+    // three, `HALF` columns apart) and the count only advances over the
+    // row's real ones.
     let bytes: &mut [u8] = bytemuck::cast_slice_mut(&mut wins[..]);
     let mut n = 0;
     for r in y0 - oy..=y1 - oy {
@@ -315,9 +325,9 @@ pub(crate) fn windows(
     nw
 }
 
-/// Per lane of window `w` (tile origin column `ox`): the pixel centre's
-/// column `u` and the offsets `dx = u − px`, `dy = y − py` from the splat
-/// centre, in pixels.
+/// Per lane of window `w` (of the tile `grid` describes): the pixel
+/// centre's column `u` and the offsets `dx = u − px`, `dy = y − py` from
+/// the splat centre, in pixels.
 pub(crate) struct WinXy<V> {
     pub u: V,
     pub dx: V,
@@ -325,14 +335,12 @@ pub(crate) struct WinXy<V> {
 }
 
 #[inline(always)]
-pub(crate) fn win_xy<S: Simd>(s: &SplatRec, ox: usize, w: &Win) -> WinXy<S::V> {
-    // Integer-valued, so exact however it is formed.
-    let iota = S::load(&[0.0, 1.0, 2.0, 3.0, 0.0, 1.0, 2.0, 3.0]);
-    let u = S::add(S::halves((ox + w.ca) as f32, (ox + w.cb) as f32), iota);
+pub(crate) fn win_xy<S: Simd>(s: &SplatRec, grid: &TileGrid, w: &Win) -> WinXy<S::V> {
+    let u = S::load2(&grid.u, w.qa, w.qb);
     WinXy {
         u,
         dx: S::sub(u, S::splat(s.px)),
-        dy: S::halves(w.ya as f32 - s.py, w.yb as f32 - s.py),
+        dy: S::sub(S::load2(&grid.v, w.qa, w.qb), S::splat(s.py)),
     }
 }
 
@@ -371,6 +379,7 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12345);
         let mut rnd = || rng.random::<f32>();
         let (ox, oy) = (32usize, 16usize);
+        let grid = TileGrid::new(ox, oy, |_, p| p as u32);
         let mut kept = 0;
         for _ in 0..3000 {
             let px = ox as f32 - 4.0 + 24.0 * rnd();
@@ -417,13 +426,14 @@ mod tests {
             let mut cover = [0u32; TILE_PIXELS];
             let mut lane_alpha = [0.0f32; TILE_PIXELS];
             for &packed in &wins[..nw] {
-                let w = &Win::unpack(packed, oy);
-                assert_eq!(w.pack(oy), packed);
-                let (a, _) = alpha_win::<Portable>(&sp, &win_xy::<Portable>(&sp, ox, w));
+                let w = &Win::unpack(packed);
+                assert_eq!(w.pack(), packed);
+                let (a, _) = alpha_win::<Portable>(&sp, &win_xy::<Portable>(&sp, &grid, w));
                 for (l, &al) in a.iter().enumerate() {
-                    let col = if l < HALF { w.ca + l } else { w.cb + l - HALF };
-                    if col < TILE {
-                        let p = w.pixel(oy, l);
+                    let (y, x) = w.pixel(l);
+                    if x < TILE {
+                        let p = y * TILE + x;
+                        assert_eq!(grid.idx[y * ROW + x].to_bits() as usize, p);
                         cover[p] += 1;
                         lane_alpha[p] = al;
                     }
@@ -438,8 +448,8 @@ mod tests {
                         continue;
                     }
                     // Single-pixel α from a window that starts at the pixel.
-                    let w = Win::row(x, oy + y);
-                    let (a, _) = alpha_win::<Portable>(&sp, &win_xy::<Portable>(&sp, ox, &w));
+                    let w = Win::row(x, y);
+                    let (a, _) = alpha_win::<Portable>(&sp, &win_xy::<Portable>(&sp, &grid, &w));
                     if a[0] > 0.0 {
                         kept += 1;
                         assert_eq!(cover[p], 1, "kept pixel ({x}, {y}) not covered");
