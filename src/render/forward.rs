@@ -124,11 +124,22 @@ const _: () =
 fn prefetch_to<const HINT: i32, T>(s: &[T]) {
     #[cfg(target_arch = "x86_64")]
     {
-        // One hint per 64-byte line, plus the last element's line.
+        // One hint per 64-byte line, plus the last element's line (a plain
+        // counted loop: an iterator chain here compiled to a state machine
+        // of a dozen instructions per hint).
         let step = (64 / std::mem::size_of::<T>().max(1)).max(1);
-        for j in (0..s.len()).step_by(step).chain(s.len().checked_sub(1)) {
-            // SAFETY: prefetching never faults; the address is in bounds.
-            unsafe { std::arch::x86_64::_mm_prefetch::<HINT>(s.as_ptr().add(j) as *const i8) };
+        let n = s.len();
+        // SAFETY: prefetching never faults; every address is in bounds.
+        let hint = |j: usize| unsafe {
+            std::arch::x86_64::_mm_prefetch::<HINT>(s.as_ptr().add(j) as *const i8)
+        };
+        if n > 0 {
+            let mut j = 0;
+            while j < n {
+                hint(j);
+                j += step;
+            }
+            hint(n - 1);
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
