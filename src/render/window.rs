@@ -283,8 +283,8 @@ pub(crate) fn windows(
 ) -> usize {
     let (c0s, c1s, oks) = span.cols_tile(s, ox, oy);
     // Per row, on lane arrays (so it vectorises): its first half as its
-    // offset `row · ROW + column` in the padded state, and its half count (0 for a rejected row). For a
-    // kept row the columns are integers in 0..TILE, so every value below
+    // offset `row · ROW + column` in the padded state, and its half count
+    // (0 for a rejected row). For a kept row the columns are integers in 0..TILE, so every value below
     // is an exact small integer, read out of the float's bits (adding
     // 2²³ puts it in the low mantissa bits). A rejected row's first half
     // may be any bits: its four slots are written but never counted.
@@ -396,6 +396,7 @@ mod tests {
             );
             let o = 0.01 + 0.99 * rnd();
             let [tau, schur, inv_qa] = span_consts(qa, qb, qc, o);
+            let (x0, x1) = ((px - 30.0).ceil().max(0.0), (px + 30.0).floor().min(200.0));
             let sp = SplatRec {
                 px,
                 py,
@@ -403,10 +404,10 @@ mod tests {
                 qb,
                 qc,
                 o,
-                ix0: (px - 30.0).ceil().max(0.0) as u32,
-                ix1: (px + 30.0).floor().min(200.0) as u32,
-                bx0: (px - 30.0).ceil().max(0.0),
-                bx1: (px + 30.0).floor().min(200.0),
+                ix0: x0 as u32,
+                ix1: x1 as u32,
+                bx0: x0,
+                bx1: x1,
                 tau,
                 schur,
                 inv_qa,
