@@ -245,3 +245,69 @@ fn invalid_inputs_are_errors() {
     let other = Pose::exp(&[0.1, 0.0, 0.0, 0.0, 0.0, 0.0]);
     assert!(render_backward(&m, &k, &other, &saved, &ImageGrads::default(), want).is_err());
 }
+
+/// `render` finds a non-finite colour or semantic logit wherever it is (a
+/// visible or a culled Gaussian, a rendered group or one the request leaves
+/// out) and reports it as `GaussianMap::validate` does; `render_backward`,
+/// which reads only the map's geometry, rejects bad geometry and gives the
+/// same gradients whatever the colours and logits now hold.
+#[test]
+fn non_finite_values_are_found_where_they_are_read() {
+    let k = cam();
+    let mut m = random_scene(30, 3, ScaleKind::Isotropic, &k, &Pose::IDENTITY, 7);
+    // Gaussian 0 behind the camera (culled), the others as drawn.
+    m.means[2] = -1.0;
+    let (_, saved) = render(&m, &k, &Pose::IDENTITY, &RenderRequest::ALL).unwrap();
+    let visible = saved.visible();
+    assert!(visible > 5 && visible < 30, "{visible} visible");
+    let reqs = [RenderRequest::ALL, RenderRequest::TRACKING];
+    for (group, idx) in [
+        ("colors", 0),
+        ("colors", 3 * 5 + 1),
+        ("semantics", 0),
+        ("semantics", 3 * 9 + 2),
+    ] {
+        for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            let mut b = m.clone();
+            match group {
+                "colors" => b.colors[idx] = bad,
+                _ => b.semantics[idx] = bad,
+            }
+            let want = b.validate().unwrap_err().to_string();
+            assert!(want.contains(group), "{want}");
+            for req in &reqs {
+                let got = render(&b, &k, &Pose::IDENTITY, req)
+                    .unwrap_err()
+                    .to_string();
+                assert_eq!(got, want, "{group}[{idx}] = {bad}");
+            }
+        }
+    }
+    // Backward: the colours and logits come from `saved`.
+    let rm = RefMap::from_map(&m);
+    let (_, ig) = random_upstream(&rm, &k, Upstream::ALL, 3);
+    let g0 = render_backward(&m, &k, &Pose::IDENTITY, &saved, &ig, BOTH).unwrap();
+    let mut b = m.clone();
+    b.colors[3 * 5] = f32::NAN;
+    b.semantics[3 * 9] = f32::INFINITY;
+    let g1 = render_backward(&b, &k, &Pose::IDENTITY, &saved, &ig, BOTH).unwrap();
+    assert_eq!(g0.pose, g1.pose);
+    assert_eq!(g0.params, g1.params);
+    for (group, set) in [
+        (
+            "means",
+            (|b: &mut GaussianMap| b.means[3 * 5 + 1] = f32::NAN) as fn(&mut GaussianMap),
+        ),
+        ("log_scales", |b| b.log_scales[5] = f32::INFINITY),
+        ("quats", |b| b.quats[4 * 5] = f32::NAN),
+        ("opacity_logits", |b| {
+            b.opacity_logits[5] = f32::NEG_INFINITY
+        }),
+    ] {
+        let mut b = m.clone();
+        set(&mut b);
+        let e = render_backward(&b, &k, &Pose::IDENTITY, &saved, &ig, BOTH).unwrap_err();
+        assert!(e.to_string().contains(group), "{e}");
+        assert_eq!(e.to_string(), b.validate().unwrap_err().to_string());
+    }
+}

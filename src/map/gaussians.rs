@@ -219,6 +219,18 @@ impl GaussianMap {
 
     /// Checks group lengths and that every value is finite.
     pub fn validate(&self) -> Result<()> {
+        self.check(true)
+    }
+
+    /// [`GaussianMap::validate`] with the finiteness of colours and
+    /// semantic logits left out (their lengths are still checked): what a
+    /// backward pass reads of the map, which takes those values from its
+    /// forward pass instead.
+    pub(crate) fn validate_geometry(&self) -> Result<()> {
+        self.check(false)
+    }
+
+    fn check(&self, features: bool) -> Result<()> {
         let n = self.len();
         let groups: [(&Vec<f32>, usize); 6] = [
             (&self.means, 3),
@@ -228,7 +240,7 @@ impl GaussianMap {
             (&self.colors, 3),
             (&self.semantics, self.num_classes),
         ];
-        for (name, (v, per)) in GROUP_NAMES.into_iter().zip(groups) {
+        for (g, (name, (v, per))) in GROUP_NAMES.into_iter().zip(groups).enumerate() {
             if v.len() != n * per {
                 return Err(Error::invalid(
                     "gaussian map",
@@ -237,6 +249,10 @@ impl GaussianMap {
                         v.len()
                     ),
                 ));
+            }
+            // Groups 4 and 5 are the colours and the semantic logits.
+            if !features && g >= 4 {
+                continue;
             }
             if let Some(k) = crate::img::first_non_finite(v) {
                 return Err(Error::invalid(

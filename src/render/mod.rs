@@ -22,7 +22,7 @@ pub use camera_file::{read_camera_json, semantic_argmax};
 pub use project::{DILATION, GUARD, NEAR};
 
 use crate::geom::{Intrinsics, Pose};
-use crate::img::Image;
+use crate::img::{self, Image};
 use crate::map::{GaussianMap, MapGrads};
 use crate::{Error, Result, pool};
 use bin::Bins;
@@ -242,8 +242,11 @@ impl Saved {
     }
 }
 
+/// Checks the map (all but the colours' and semantic logits' finiteness,
+/// which the callers check where they read those values), intrinsics and
+/// pose.
 fn check_inputs(map: &GaussianMap, intr: &Intrinsics, pose_cw: &Pose) -> Result<()> {
-    map.validate()?;
+    map.validate_geometry()?;
     intr.validate()?;
     if !pose_cw.is_finite() {
         return Err(Error::invalid("render", "pose T_cw is not finite"));
@@ -267,10 +270,15 @@ pub fn render(
     pose_cw: &Pose,
     request: &RenderRequest,
 ) -> Result<(RenderOutput, Saved)> {
+    // The colours' and semantic logits' finiteness is checked below, in the
+    // passes that read them anyway (the rows of the visible splats are
+    // packed, the others are read in the compaction), so the map is not
+    // scanned twice.
     check_inputs(map, intr, pose_cw)?;
     let t0 = Instant::now();
     let cam = Cam::new(intr, pose_cw);
     let layout = Layout::new(request, map.num_classes);
+    let features_of = |id: usize| feature_bits(map, &layout, id);
     // Scratch reused across frames on this thread (fresh multi-MB vectors
     // cost more in page faults than the projection itself).
     let mut projected = PROJ_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
@@ -299,18 +307,28 @@ pub fn render(
     let nids = counts.iter().sum();
     let mut ids = pool::reuse_for_overwrite(std::mem::take(&mut rec.ids), nids);
     splats = pool::reuse_for_overwrite(splats, nids);
-    split_lens(&mut ids, counts.iter().copied())
+    let flags = split_lens(&mut ids, counts.iter().copied())
         .into_par_iter()
         .zip(split_lens(&mut splats, counts.iter().copied()))
         .zip(projected.par_chunks(PCHUNK))
         .enumerate()
-        .for_each(|(j, ((oi, os), ch))| {
+        .map(|(j, ((oi, os), ch))| {
             let kept = (ch.iter().enumerate()).filter_map(|(i, s)| s.map(|s| (i, s)));
             for ((o, d), (i, s)) in oi.iter_mut().zip(os.iter_mut()).zip(kept) {
                 *o = (j * PCHUNK + i) as u32;
                 *d = s;
             }
-        });
+            // The culled Gaussians' colours and semantic logits.
+            (ch.iter().enumerate())
+                .filter(|(_, s)| s.is_none())
+                .fold(0, |f, (i, _)| f | features_of(j * PCHUNK + i))
+        })
+        .reduce(|| 0, |a, b| a | b);
+    // Groups the request does not render are not read at all: scanned.
+    let unread = |on: Option<usize>, v: &[f32]| on.is_none() && img::first_non_finite(v).is_some();
+    let bad = flags & NON_FINITE != 0
+        || unread(layout.color, &map.colors)
+        || unread(layout.semantics, &map.semantics);
     let t1 = Instant::now();
     let (w, h) = (intr.width, intr.height);
     let mut bins = std::mem::take(&mut rec.bins);
@@ -326,7 +344,15 @@ pub fn render(
         pack_record,
     );
     let nfp = forward::padded(layout.nfeat);
-    let feats = pack_features(map, &layout, &ids, &splats, nfp);
+    let (feats, packed_flags) = pack_features(map, &layout, &ids, &splats, nfp, features_of);
+    if bad || packed_flags & NON_FINITE != 0 {
+        // The first bad value, named as `GaussianMap::validate` names it.
+        map.validate()?;
+        return Err(Error::invalid(
+            "gaussian map",
+            "non-finite colour or semantic logit",
+        ));
+    }
     let t2 = Instant::now();
     let (out, final_t, last, blends, wins) =
         raster::rasterize(&records, &feats, nfp, &bins, &layout, w, h, rec);
@@ -389,24 +415,43 @@ fn pack_record(rec: &mut [f32], pos: u32, s: &Splat) {
     rec[R_TAU..R_IQA + 1].copy_from_slice(&s.span);
 }
 
+/// [`img::non_finite_bit`]s of Gaussian `id`'s colour and semantic logits
+/// that `layout` renders, OR-ed.
+#[inline]
+fn feature_bits(map: &GaussianMap, layout: &Layout, id: usize) -> u32 {
+    let c = map.num_classes;
+    let or = |v: &[f32]| v.iter().fold(0, |f, &x| f | img::non_finite_bit(x));
+    let col = layout
+        .color
+        .map_or(0, |_| or(&map.colors[3 * id..3 * id + 3]));
+    col | layout
+        .semantics
+        .map_or(0, |_| or(&map.semantics[c * id..c * (id + 1)]))
+}
+
+/// The bit [`img::non_finite_bit`] sets for NaN and ±Inf.
+const NON_FINITE: u32 = 0x8000_0000;
+
 /// Features of each projected splat, one padded row of `nfp` per position
-/// in the projected (Gaussian-index) list, so the map is read in order.
+/// in the projected (Gaussian-index) list, so the map is read in order, and
+/// the OR of `check(id)` over the packed Gaussians.
 fn pack_features(
     map: &GaussianMap,
     layout: &Layout,
     ids: &[u32],
     splats: &[Splat],
     nfp: usize,
-) -> Vec<f32> {
+    check: impl Fn(usize) -> u32 + Sync,
+) -> (Vec<f32>, u32) {
     // Every row is fully written below (features, then zero padding).
     let mut feats = pool::take_for_overwrite(splats.len() * nfp);
     let c = map.num_classes;
     let nfeat = layout.nfeat;
-    feats
+    let flags = feats
         .par_chunks_mut(nfp)
         .with_min_len(1024)
         .zip(splats.par_iter().zip(ids.par_iter()))
-        .for_each(|(f, (s, &id))| {
+        .map(|(f, (s, &id))| {
             let id = id as usize;
             if let Some(o) = layout.color {
                 f[o..o + 3].copy_from_slice(&map.colors[3 * id..3 * id + 3]);
@@ -425,8 +470,10 @@ fn pack_features(
             }
             // The layout's features are exactly 0..nfeat.
             forward::fill_short(&mut f[nfeat..], 0.0);
-        });
-    feats
+            check(id)
+        })
+        .reduce(|| 0, |a, b| a | b);
+    (feats, flags)
 }
 
 /// Wall-clock seconds of the backward stages (for profiling).
@@ -441,6 +488,10 @@ pub struct BackwardTimings {
 /// Backward pass: from `∂L/∂image` to the requested gradients. `saved` must
 /// come from [`render`] with the same map, camera and pose. Every given
 /// upstream image must have been rendered and have the rendered shape.
+/// Errors on invalid intrinsics or pose, a map of another size, non-finite
+/// geometry (means, log-scales, quaternions, opacity logits) or a zero
+/// quaternion; colours and semantic logits are not read here (the
+/// gradients use the values `render` checked and saved).
 pub fn render_backward(
     map: &GaussianMap,
     intr: &Intrinsics,
@@ -461,6 +512,10 @@ pub fn render_backward_timed(
     grads: &ImageGrads,
     want: GradRequest,
 ) -> Result<(Gradients, BackwardTimings)> {
+    // Colours and semantic logits reach the gradients only through the
+    // feature rows in `saved` (checked by `render`); the backward reads the
+    // map's geometry, so that is what it checks (two thirds of a 22 MB scan
+    // fewer at 640×480 with 200k Gaussians and C = 16).
     check_inputs(map, intr, pose_cw)?;
     if saved.intr != Some(*intr) || saved.pose != *pose_cw || saved.num_gaussians != map.len() {
         return Err(Error::invalid(
