@@ -293,21 +293,37 @@ fn non_finite_values_are_found_where_they_are_read() {
     let g1 = render_backward(&b, &k, &Pose::IDENTITY, &saved, &ig, BOTH).unwrap();
     assert_eq!(g0.pose, g1.pose);
     assert_eq!(g0.params, g1.params);
-    for (group, set) in [
-        (
-            "means",
-            (|b: &mut GaussianMap| b.means[3 * 5 + 1] = f32::NAN) as fn(&mut GaussianMap),
-        ),
-        ("log_scales", |b| b.log_scales[5] = f32::INFINITY),
-        ("quats", |b| b.quats[4 * 5] = f32::NAN),
-        ("opacity_logits", |b| {
-            b.opacity_logits[5] = f32::NEG_INFINITY
+    // Geometry: found by `render` (before projecting) and by the backward
+    // (as the reduction reads it), for a culled and a visible Gaussian, with
+    // parameter and with pose-only gradients.
+    type Set = fn(&mut GaussianMap, usize);
+    let sets: [(&str, Set); 5] = [
+        ("means", |b, i| b.means[3 * i + 1] = f32::NAN),
+        ("log_scales", |b, i| b.log_scales[i] = f32::INFINITY),
+        ("quats", |b, i| b.quats[4 * i] = f32::NAN),
+        ("opacity_logits", |b, i| {
+            b.opacity_logits[i] = f32::NEG_INFINITY
         }),
-    ] {
-        let mut b = m.clone();
-        set(&mut b);
-        let e = render_backward(&b, &k, &Pose::IDENTITY, &saved, &ig, BOTH).unwrap_err();
-        assert!(e.to_string().contains(group), "{e}");
-        assert_eq!(e.to_string(), b.validate().unwrap_err().to_string());
+        ("zero quaternion", |b, i| {
+            b.quats[4 * i..4 * i + 4].fill(0.0)
+        }),
+    ];
+    let pose_only = GradRequest {
+        params: false,
+        pose: true,
+    };
+    for (group, set) in sets {
+        for i in [0, 5, 29] {
+            let mut b = m.clone();
+            set(&mut b, i);
+            let want = b.validate().unwrap_err().to_string();
+            assert!(want.contains(group), "{want}");
+            let e = render(&b, &k, &Pose::IDENTITY, &RenderRequest::ALL).unwrap_err();
+            assert_eq!(e.to_string(), want);
+            for req in [BOTH, pose_only, GradRequest::default()] {
+                let e = render_backward(&b, &k, &Pose::IDENTITY, &saved, &ig, req).unwrap_err();
+                assert_eq!(e.to_string(), want, "{group} at {i}");
+            }
+        }
     }
 }

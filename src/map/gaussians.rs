@@ -34,6 +34,21 @@ impl ScaleKind {
     }
 }
 
+/// A quaternion [`GaussianMap::validate`] rejects as zero.
+#[inline]
+fn zero_quat(q: &[f32]) -> bool {
+    q.iter().map(|v| v * v).sum::<f32>() < 1e-20
+}
+
+/// The bit [`crate::img::non_finite_bit`] sets for NaN and ±Inf.
+const NON_FINITE: u32 = 0x8000_0000;
+
+/// [`crate::img::non_finite_bit`] of every value of `v`, OR-ed.
+#[inline]
+fn or_bits(v: &[f32]) -> u32 {
+    v.iter().fold(0, |f, &x| f | crate::img::non_finite_bit(x))
+}
+
 /// Names of the parameter groups, in storage order (used in error messages).
 pub const GROUP_NAMES: [&str; 6] = [
     "means",
@@ -219,18 +234,6 @@ impl GaussianMap {
 
     /// Checks group lengths and that every value is finite.
     pub fn validate(&self) -> Result<()> {
-        self.check(true)
-    }
-
-    /// [`GaussianMap::validate`] with the finiteness of colours and
-    /// semantic logits left out (their lengths are still checked): what a
-    /// backward pass reads of the map, which takes those values from its
-    /// forward pass instead.
-    pub(crate) fn validate_geometry(&self) -> Result<()> {
-        self.check(false)
-    }
-
-    fn check(&self, features: bool) -> Result<()> {
         let n = self.len();
         let groups: [(&Vec<f32>, usize); 6] = [
             (&self.means, 3),
@@ -240,7 +243,7 @@ impl GaussianMap {
             (&self.colors, 3),
             (&self.semantics, self.num_classes),
         ];
-        for (g, (name, (v, per))) in GROUP_NAMES.into_iter().zip(groups).enumerate() {
+        for (name, (v, per)) in GROUP_NAMES.into_iter().zip(groups) {
             if v.len() != n * per {
                 return Err(Error::invalid(
                     "gaussian map",
@@ -249,10 +252,6 @@ impl GaussianMap {
                         v.len()
                     ),
                 ));
-            }
-            // Groups 4 and 5 are the colours and the semantic logits.
-            if !features && g >= 4 {
-                continue;
             }
             if let Some(k) = crate::img::first_non_finite(v) {
                 return Err(Error::invalid(
@@ -277,11 +276,10 @@ impl GaussianMap {
         // Branch-free test per block of Gaussians (it vectorises); the first
         // bad one is located only when a block holds one.
         const QBLOCK: usize = 16;
-        let zero = |q: &[f32]| q.iter().map(|v| v * v).sum::<f32>() < 1e-20;
         for (b, qs) in self.quats.chunks(4 * QBLOCK).enumerate() {
-            let any = qs.chunks_exact(4).fold(false, |acc, q| acc | zero(q));
+            let any = qs.chunks_exact(4).fold(false, |acc, q| acc | zero_quat(q));
             if any {
-                let k = qs.chunks_exact(4).position(zero).unwrap_or(0);
+                let k = qs.chunks_exact(4).position(zero_quat).unwrap_or(0);
                 return Err(Error::invalid(
                     "gaussian map",
                     format!("Gaussian {} has a zero quaternion", b * QBLOCK + k),
@@ -289,6 +287,52 @@ impl GaussianMap {
             }
         }
         Ok(())
+    }
+
+    /// Whether every group has its length for [`GaussianMap::len`]
+    /// Gaussians (the part of [`GaussianMap::validate`] that reads no
+    /// values).
+    pub(crate) fn lengths_ok(&self) -> bool {
+        let n = self.len();
+        let d = self.scale_kind.dim();
+        self.means.len() == 3 * n
+            && self.log_scales.len() == d * n
+            && self.quats.len() == 4 * n
+            && self.opacity_logits.len() == n
+            && self.colors.len() == 3 * n
+            && self.semantics.len() == self.num_classes * n
+            && self.added_at.len() == n
+    }
+
+    /// Whether Gaussians `r` have a non-finite mean, log-scale, quaternion
+    /// or opacity logit, or a zero quaternion: the values
+    /// [`GaussianMap::validate`] checks of their geometry, tested branch-free
+    /// (for renderers that check the Gaussians they read as they read them).
+    /// The lengths must be right ([`GaussianMap::lengths_ok`]).
+    pub(crate) fn geometry_bad(&self, r: std::ops::Range<usize>) -> bool {
+        let d = self.scale_kind.dim();
+        let (a, b) = (r.start, r.end);
+        let f = or_bits(&self.means[3 * a..3 * b])
+            | or_bits(&self.log_scales[d * a..d * b])
+            | or_bits(&self.quats[4 * a..4 * b])
+            | or_bits(&self.opacity_logits[a..b]);
+        let zero = (self.quats[4 * a..4 * b].chunks_exact(4)).fold(false, |z, q| z | zero_quat(q));
+        f & NON_FINITE != 0 || zero
+    }
+
+    /// Whether Gaussian `i` has a non-finite colour (when `color`) or
+    /// semantic logit (when `semantics`), tested branch-free.
+    #[inline]
+    pub(crate) fn features_bad(&self, i: usize, color: bool, semantics: bool) -> bool {
+        let c = self.num_classes;
+        let mut f = 0;
+        if color {
+            f |= or_bits(&self.colors[3 * i..3 * i + 3]);
+        }
+        if semantics {
+            f |= or_bits(&self.semantics[c * i..c * (i + 1)]);
+        }
+        f & NON_FINITE != 0
     }
 
     /// Keeps the Gaussians for which `keep[i]` is true, preserving order.

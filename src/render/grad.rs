@@ -102,6 +102,10 @@ pub(crate) fn backward(
     let (active, named) = collect_active(saved, grads)?;
     if (!want.params && !want.pose) || active.is_empty() || saved.ids.is_empty() {
         check_finite_all(&named)?;
+        // (Otherwise the reduction checks the geometry as it reads it.)
+        if map.geometry_bad(0..map.len()) {
+            return Err(super::map_error(map));
+        }
         let result = Gradients {
             params: want.params.then(|| MapGrads::zeros_like(map)),
             pose: want.pose.then_some([0.0; 6]),
@@ -234,7 +238,7 @@ pub(crate) fn backward(
         params: want.params.then(|| uninit_like(map)),
         pose: want.pose.then_some([0.0; 6]),
     };
-    let pose = reduce::reduce(
+    let (pose, geometry_bad) = reduce::reduce(
         &reduce::ReduceIn {
             map,
             cam: &cam,
@@ -247,6 +251,10 @@ pub(crate) fn backward(
         result.params.as_mut(),
         want.pose,
     );
+    if geometry_bad {
+        INST_SCRATCH.with(|c| *c.borrow_mut() = inst_grads);
+        return Err(super::map_error(map));
+    }
     if let Some(p) = pose {
         result.pose = Some(p);
     }

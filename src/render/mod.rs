@@ -242,11 +242,13 @@ impl Saved {
     }
 }
 
-/// Checks the map (all but the colours' and semantic logits' finiteness,
-/// which the callers check where they read those values), intrinsics and
-/// pose.
+/// Checks the map's group lengths, the intrinsics and the pose. The map's
+/// values are checked by the callers where they read them
+/// ([`map_error`] names the first bad one).
 fn check_inputs(map: &GaussianMap, intr: &Intrinsics, pose_cw: &Pose) -> Result<()> {
-    map.validate_geometry()?;
+    if !map.lengths_ok() {
+        return Err(map_error(map));
+    }
     intr.validate()?;
     if !pose_cw.is_finite() {
         return Err(Error::invalid("render", "pose T_cw is not finite"));
@@ -270,15 +272,18 @@ pub fn render(
     pose_cw: &Pose,
     request: &RenderRequest,
 ) -> Result<(RenderOutput, Saved)> {
-    // The colours' and semantic logits' finiteness is checked below, in the
-    // passes that read them anyway (the rows of the visible splats are
-    // packed, the others are read in the compaction), so the map is not
-    // scanned twice.
+    // The map's values are checked in the passes that read them anyway,
+    // so it is not scanned separately (22 MB at 640×480 with 200k Gaussians
+    // and C = 16): the geometry of each chunk right before it is projected
+    // (projection must not see NaN), the colours and semantic logits of the
+    // visible splats as they are packed and of the culled ones in the
+    // compaction.
     check_inputs(map, intr, pose_cw)?;
     let t0 = Instant::now();
     let cam = Cam::new(intr, pose_cw);
     let layout = Layout::new(request, map.num_classes);
-    let features_of = |id: usize| feature_bits(map, &layout, id);
+    let (want_col, want_sem) = (layout.color.is_some(), layout.semantics.is_some());
+    let features_bad = |id: usize| map.features_bad(id, want_col, want_sem);
     // Scratch reused across frames on this thread (fresh multi-MB vectors
     // cost more in page faults than the projection itself).
     let mut projected = PROJ_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
@@ -288,14 +293,23 @@ pub fn render(
     // Projection, and the survivors counted per fixed chunk while the chunk
     // is still in cache.
     const PCHUNK: usize = 1024;
-    let counts: Vec<usize> = projected
+    let (counts, geometry_bad): (Vec<usize>, Vec<bool>) = projected
         .par_chunks_mut(PCHUNK)
         .enumerate()
         .map(|(j, out)| {
+            if map.geometry_bad(j * PCHUNK..j * PCHUNK + out.len()) {
+                out.fill(None);
+                return (0, true);
+            }
             project::project_chunk(map, j * PCHUNK, &cam, out);
-            out.iter().filter(|s| s.is_some()).count()
+            (out.iter().filter(|s| s.is_some()).count(), false)
         })
-        .collect();
+        .unzip();
+    if geometry_bad.iter().any(|&b| b) {
+        PROJ_SCRATCH.with(|c| *c.borrow_mut() = projected);
+        SPLAT_SCRATCH.with(|c| *c.borrow_mut() = splats);
+        return Err(map_error(map));
+    }
     let mut rec = RECYCLED
         .lock()
         .unwrap_or_else(|e| e.into_inner())
@@ -307,7 +321,7 @@ pub fn render(
     let nids = counts.iter().sum();
     let mut ids = pool::reuse_for_overwrite(std::mem::take(&mut rec.ids), nids);
     splats = pool::reuse_for_overwrite(splats, nids);
-    let flags = split_lens(&mut ids, counts.iter().copied())
+    let culled_bad = split_lens(&mut ids, counts.iter().copied())
         .into_par_iter()
         .zip(split_lens(&mut splats, counts.iter().copied()))
         .zip(projected.par_chunks(PCHUNK))
@@ -321,14 +335,12 @@ pub fn render(
             // The culled Gaussians' colours and semantic logits.
             (ch.iter().enumerate())
                 .filter(|(_, s)| s.is_none())
-                .fold(0, |f, (i, _)| f | features_of(j * PCHUNK + i))
+                .fold(false, |f, (i, _)| f | features_bad(j * PCHUNK + i))
         })
-        .reduce(|| 0, |a, b| a | b);
+        .reduce(|| false, |a, b| a | b);
     // Groups the request does not render are not read at all: scanned.
-    let unread = |on: Option<usize>, v: &[f32]| on.is_none() && img::first_non_finite(v).is_some();
-    let bad = flags & NON_FINITE != 0
-        || unread(layout.color, &map.colors)
-        || unread(layout.semantics, &map.semantics);
+    let unread = |want: bool, v: &[f32]| !want && img::first_non_finite(v).is_some();
+    let bad = culled_bad || unread(want_col, &map.colors) || unread(want_sem, &map.semantics);
     let t1 = Instant::now();
     let (w, h) = (intr.width, intr.height);
     let mut bins = std::mem::take(&mut rec.bins);
@@ -344,14 +356,9 @@ pub fn render(
         pack_record,
     );
     let nfp = forward::padded(layout.nfeat);
-    let (feats, packed_flags) = pack_features(map, &layout, &ids, &splats, nfp, features_of);
-    if bad || packed_flags & NON_FINITE != 0 {
-        // The first bad value, named as `GaussianMap::validate` names it.
-        map.validate()?;
-        return Err(Error::invalid(
-            "gaussian map",
-            "non-finite colour or semantic logit",
-        ));
+    let (feats, packed_bad) = pack_features(map, &layout, &ids, &splats, nfp);
+    if bad || packed_bad {
+        return Err(map_error(map));
     }
     let t2 = Instant::now();
     let (out, final_t, last, blends, wins) =
@@ -380,6 +387,15 @@ pub fn render(
         },
     };
     Ok((out, saved))
+}
+
+/// The error [`GaussianMap::validate`] gives for `map`, for a map found
+/// invalid by a partial check (which only ever finds what `validate`
+/// finds).
+pub(crate) fn map_error(map: &GaussianMap) -> Error {
+    map.validate()
+        .err()
+        .unwrap_or_else(|| Error::invalid("gaussian map", "invalid values"))
 }
 
 /// `v` cut into consecutive pieces of the given lengths (which must sum to
@@ -415,34 +431,17 @@ fn pack_record(rec: &mut [f32], pos: u32, s: &Splat) {
     rec[R_TAU..R_IQA + 1].copy_from_slice(&s.span);
 }
 
-/// [`img::non_finite_bit`]s of Gaussian `id`'s colour and semantic logits
-/// that `layout` renders, OR-ed.
-#[inline]
-fn feature_bits(map: &GaussianMap, layout: &Layout, id: usize) -> u32 {
-    let c = map.num_classes;
-    let or = |v: &[f32]| v.iter().fold(0, |f, &x| f | img::non_finite_bit(x));
-    let col = layout
-        .color
-        .map_or(0, |_| or(&map.colors[3 * id..3 * id + 3]));
-    col | layout
-        .semantics
-        .map_or(0, |_| or(&map.semantics[c * id..c * (id + 1)]))
-}
-
-/// The bit [`img::non_finite_bit`] sets for NaN and ±Inf.
-const NON_FINITE: u32 = 0x8000_0000;
-
 /// Features of each projected splat, one padded row of `nfp` per position
 /// in the projected (Gaussian-index) list, so the map is read in order, and
-/// the OR of `check(id)` over the packed Gaussians.
+/// whether any packed colour or semantic logit is non-finite (tested on the
+/// copies, branch-free).
 fn pack_features(
     map: &GaussianMap,
     layout: &Layout,
     ids: &[u32],
     splats: &[Splat],
     nfp: usize,
-    check: impl Fn(usize) -> u32 + Sync,
-) -> (Vec<f32>, u32) {
+) -> (Vec<f32>, bool) {
     // Every row is fully written below (features, then zero padding).
     let mut feats = pool::take_for_overwrite(splats.len() * nfp);
     let c = map.num_classes;
@@ -453,8 +452,11 @@ fn pack_features(
         .zip(splats.par_iter().zip(ids.par_iter()))
         .map(|(f, (s, &id))| {
             let id = id as usize;
+            let or = |v: &[f32]| v.iter().fold(0, |b, &x| b | img::non_finite_bit(x));
+            let mut bits = 0;
             if let Some(o) = layout.color {
                 f[o..o + 3].copy_from_slice(&map.colors[3 * id..3 * id + 3]);
+                bits |= or(&f[o..o + 3]);
             }
             if let Some(o) = layout.depth {
                 f[o] = s.z;
@@ -467,13 +469,14 @@ fn pack_features(
             }
             if let Some(o) = layout.semantics {
                 forward::copy_short(&mut f[o..o + c], &map.semantics[c * id..c * (id + 1)]);
+                bits |= or(&f[o..o + c]);
             }
             // The layout's features are exactly 0..nfeat.
             forward::fill_short(&mut f[nfeat..], 0.0);
-            check(id)
+            bits
         })
         .reduce(|| 0, |a, b| a | b);
-    (feats, flags)
+    (feats, flags & 0x8000_0000 != 0)
 }
 
 /// Wall-clock seconds of the backward stages (for profiling).
@@ -514,8 +517,8 @@ pub fn render_backward_timed(
 ) -> Result<(Gradients, BackwardTimings)> {
     // Colours and semantic logits reach the gradients only through the
     // feature rows in `saved` (checked by `render`); the backward reads the
-    // map's geometry, so that is what it checks (two thirds of a 22 MB scan
-    // fewer at 640×480 with 200k Gaussians and C = 16).
+    // map's geometry, which the reduction checks as it goes (no separate
+    // scan of the map).
     check_inputs(map, intr, pose_cw)?;
     if saved.intr != Some(*intr) || saved.pose != *pose_cw || saved.num_gaussians != map.len() {
         return Err(Error::invalid(

@@ -113,12 +113,14 @@ fn segments(l: &Layout, feat_idx: &[usize]) -> Vec<Seg> {
 /// Fills `params` (when given) and returns the pose gradient (when
 /// `want_pose`). Every entry of `params` is written (zeros for culled
 /// Gaussians and for channels without an upstream gradient), so it may come
-/// uninitialised from the pool.
+/// uninitialised from the pool. Also returns whether any Gaussian of the map
+/// has bad geometry ([`GaussianMap::geometry_bad`]: checked here, chunk by
+/// chunk, where the splats' parameters are read anyway).
 pub(crate) fn reduce(
     inp: &ReduceIn,
     params: Option<&mut MapGrads>,
     want_pose: bool,
-) -> Option<[f64; 6]> {
+) -> (Option<[f64; 6]>, bool) {
     let map = inp.map;
     let bins = inp.bins;
     let ids = inp.ids;
@@ -203,11 +205,11 @@ pub(crate) fn reduce(
     } else {
         (0..nch).map(|_| &mut [][..]).collect()
     };
-    parts
+    let bad = parts
         .into_par_iter()
         .zip(pose_parts)
         .enumerate()
-        .for_each(|(j, (mut part, pose_out))| {
+        .map(|(j, (mut part, pose_out))| {
             let mut sum = vec![0.0f32; gstride];
             let base = cuts[j];
             let end = ((j + 1) * CHUNK).min(nvis);
@@ -249,9 +251,13 @@ pub(crate) fn reduce(
                 let n = p.opac.len();
                 p.zero(next..n, (km, ks, kq, c));
             }
-        });
+            // The chunk's id range: every Gaussian is in one.
+            let id_end = cuts.get(j + 1).copied().unwrap_or(n);
+            map.geometry_bad(base..id_end)
+        })
+        .reduce(|| false, |a, b| a | b);
     RANK_SCRATCH.with(|c| *c.borrow_mut() = rank_of);
-    want_pose.then(|| {
+    let pose = want_pose.then(|| {
         let mut acc = [0.0f64; 6];
         for g in &poses {
             for (a, v) in acc.iter_mut().zip(g) {
@@ -259,7 +265,8 @@ pub(crate) fn reduce(
             }
         }
         acc
-    })
+    });
+    (pose, bad)
 }
 
 /// Sums splat `pos`'s instance records into `sum` (row-major tile order)
