@@ -39,20 +39,28 @@ pub(crate) fn non_finite_bit(x: f32) -> u32 {
     (x.to_bits() & EXP) + 0x0080_0000
 }
 
+/// The bit [`non_finite_bit`] sets for NaN and ±Inf.
+pub(crate) const NON_FINITE: u32 = 0x8000_0000;
+
+/// [`non_finite_bit`] of every value of `v`, OR-ed (branch-free: test the
+/// result against [`NON_FINITE`]).
+#[inline]
+pub(crate) fn non_finite_bits(v: &[f32]) -> u32 {
+    v.iter().fold(0, |acc, &x| acc | non_finite_bit(x))
+}
+
 /// True when any value of `v` is NaN or ±Inf (no early exit inside a block).
 fn has_non_finite(v: &[f32]) -> bool {
     let blocks = v.chunks_exact(BLOCK);
-    let tail = blocks.remainder();
-    let flag = |acc: u32, x: &f32| acc | non_finite_bit(*x);
-    let mut acc = tail.iter().fold(0u32, flag);
+    let mut acc = non_finite_bits(blocks.remainder());
     for b in blocks {
         let b: &[f32; BLOCK] = b.try_into().expect("exact chunk");
-        acc |= b.iter().fold(0u32, flag);
-        if acc & 0x8000_0000 != 0 {
+        acc |= non_finite_bits(b);
+        if acc & NON_FINITE != 0 {
             return true;
         }
     }
-    acc & 0x8000_0000 != 0
+    acc & NON_FINITE != 0
 }
 
 fn first_non_finite_serial(v: &[f32]) -> Option<usize> {

@@ -13,7 +13,7 @@
 //! | `semantics`      | C            | semantic logits; channel k = class id k        |
 
 use crate::geom::{Intrinsics, Pose};
-use crate::img::{Image, LabelMap};
+use crate::img::{Image, LabelMap, NON_FINITE, non_finite_bits};
 use crate::{Error, Result};
 
 /// Isotropic (one log-scale per Gaussian, as SplaTAM) or anisotropic (three).
@@ -38,15 +38,6 @@ impl ScaleKind {
 #[inline]
 fn zero_quat(q: &[f32]) -> bool {
     q.iter().map(|v| v * v).sum::<f32>() < 1e-20
-}
-
-/// The bit [`crate::img::non_finite_bit`] sets for NaN and ±Inf.
-const NON_FINITE: u32 = 0x8000_0000;
-
-/// [`crate::img::non_finite_bit`] of every value of `v`, OR-ed.
-#[inline]
-fn or_bits(v: &[f32]) -> u32 {
-    v.iter().fold(0, |f, &x| f | crate::img::non_finite_bit(x))
 }
 
 /// Names of the parameter groups, in storage order (used in error messages).
@@ -232,18 +223,23 @@ impl GaussianMap {
             .exp()
     }
 
-    /// Checks group lengths and that every value is finite.
-    pub fn validate(&self) -> Result<()> {
-        let n = self.len();
-        let groups: [(&Vec<f32>, usize); 6] = [
+    /// The parameter groups in [`GROUP_NAMES`] order, with their values per
+    /// Gaussian.
+    fn groups(&self) -> [(&Vec<f32>, usize); 6] {
+        [
             (&self.means, 3),
             (&self.log_scales, self.scale_kind.dim()),
             (&self.quats, 4),
             (&self.opacity_logits, 1),
             (&self.colors, 3),
             (&self.semantics, self.num_classes),
-        ];
-        for (name, (v, per)) in GROUP_NAMES.into_iter().zip(groups) {
+        ]
+    }
+
+    /// Checks group lengths and that every value is finite.
+    pub fn validate(&self) -> Result<()> {
+        let n = self.len();
+        for (name, (v, per)) in GROUP_NAMES.into_iter().zip(self.groups()) {
             if v.len() != n * per {
                 return Err(Error::invalid(
                     "gaussian map",
@@ -294,14 +290,7 @@ impl GaussianMap {
     /// values).
     pub(crate) fn lengths_ok(&self) -> bool {
         let n = self.len();
-        let d = self.scale_kind.dim();
-        self.means.len() == 3 * n
-            && self.log_scales.len() == d * n
-            && self.quats.len() == 4 * n
-            && self.opacity_logits.len() == n
-            && self.colors.len() == 3 * n
-            && self.semantics.len() == self.num_classes * n
-            && self.added_at.len() == n
+        self.groups().iter().all(|(v, per)| v.len() == n * per) && self.added_at.len() == n
     }
 
     /// Whether Gaussians `r` have a non-finite mean, log-scale, quaternion
@@ -312,10 +301,10 @@ impl GaussianMap {
     pub(crate) fn geometry_bad(&self, r: std::ops::Range<usize>) -> bool {
         let d = self.scale_kind.dim();
         let (a, b) = (r.start, r.end);
-        let f = or_bits(&self.means[3 * a..3 * b])
-            | or_bits(&self.log_scales[d * a..d * b])
-            | or_bits(&self.quats[4 * a..4 * b])
-            | or_bits(&self.opacity_logits[a..b]);
+        let f = non_finite_bits(&self.means[3 * a..3 * b])
+            | non_finite_bits(&self.log_scales[d * a..d * b])
+            | non_finite_bits(&self.quats[4 * a..4 * b])
+            | non_finite_bits(&self.opacity_logits[a..b]);
         let zero = (self.quats[4 * a..4 * b].chunks_exact(4)).fold(false, |z, q| z | zero_quat(q));
         f & NON_FINITE != 0 || zero
     }
@@ -327,10 +316,10 @@ impl GaussianMap {
         let c = self.num_classes;
         let mut f = 0;
         if color {
-            f |= or_bits(&self.colors[3 * i..3 * i + 3]);
+            f |= non_finite_bits(&self.colors[3 * i..3 * i + 3]);
         }
         if semantics {
-            f |= or_bits(&self.semantics[c * i..c * (i + 1)]);
+            f |= non_finite_bits(&self.semantics[c * i..c * (i + 1)]);
         }
         f & NON_FINITE != 0
     }

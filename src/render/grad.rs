@@ -10,7 +10,7 @@ use super::project::Cam;
 use super::reduce;
 use super::{BackwardTimings, GradRequest, Gradients, ImageGrads, Saved};
 use crate::geom::{Intrinsics, Pose};
-use crate::img::{Image, non_finite_bit};
+use crate::img::{Image, NON_FINITE, non_finite_bit, non_finite_bits};
 use crate::map::{GaussianMap, MapGrads};
 use crate::{Error, Result};
 use rayon::prelude::*;
@@ -174,7 +174,7 @@ pub(crate) fn backward(
                     for ly in 0..ny {
                         let src = (oy + ly) * w + ox;
                         let row = &act.plane[src..src + nx];
-                        flag |= row.iter().fold(0, |f, &v| f | non_finite_bit(v));
+                        flag |= non_finite_bits(row);
                     }
                 }
                 return flag;
@@ -224,7 +224,7 @@ pub(crate) fn backward(
             flag
         })
         .reduce(|| 0, |a, b| a | b);
-    if flags & 0x8000_0000 != 0 {
+    if flags & NON_FINITE != 0 {
         INST_SCRATCH.with(|c| *c.borrow_mut() = inst_grads);
         check_finite_all(&named)?;
         // The fused check and `check_finite` test the same pixels.

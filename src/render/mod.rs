@@ -306,8 +306,6 @@ pub fn render(
         })
         .unzip();
     if geometry_bad.iter().any(|&b| b) {
-        PROJ_SCRATCH.with(|c| *c.borrow_mut() = projected);
-        SPLAT_SCRATCH.with(|c| *c.borrow_mut() = splats);
         return Err(map_error(map));
     }
     let mut rec = RECYCLED
@@ -452,11 +450,10 @@ fn pack_features(
         .zip(splats.par_iter().zip(ids.par_iter()))
         .map(|(f, (s, &id))| {
             let id = id as usize;
-            let or = |v: &[f32]| v.iter().fold(0, |b, &x| b | img::non_finite_bit(x));
             let mut bits = 0;
             if let Some(o) = layout.color {
                 f[o..o + 3].copy_from_slice(&map.colors[3 * id..3 * id + 3]);
-                bits |= or(&f[o..o + 3]);
+                bits |= img::non_finite_bits(&f[o..o + 3]);
             }
             if let Some(o) = layout.depth {
                 f[o] = s.z;
@@ -469,14 +466,14 @@ fn pack_features(
             }
             if let Some(o) = layout.semantics {
                 forward::copy_short(&mut f[o..o + c], &map.semantics[c * id..c * (id + 1)]);
-                bits |= or(&f[o..o + c]);
+                bits |= img::non_finite_bits(&f[o..o + c]);
             }
             // The layout's features are exactly 0..nfeat.
             forward::fill_short(&mut f[nfeat..], 0.0);
             bits
         })
         .reduce(|| 0, |a, b| a | b);
-    (feats, flags & 0x8000_0000 != 0)
+    (feats, flags & img::NON_FINITE != 0)
 }
 
 /// Wall-clock seconds of the backward stages (for profiling).

@@ -284,10 +284,11 @@ pub(crate) fn windows(
     let (c0s, c1s, oks) = span.cols_tile(s, ox, oy);
     // Per row, on lane arrays (so it vectorises): its first half as its
     // offset `row · ROW + column` in the padded state, and its half count
-    // (0 for a rejected row). For a kept row the columns are integers in 0..TILE, so every value below
-    // is an exact small integer, read out of the float's bits (adding
-    // 2²³ puts it in the low mantissa bits). A rejected row's first half
-    // may be any bits: its four slots are written but never counted.
+    // (0 for a rejected row). For a kept row the columns are integers in
+    // 0..TILE, so every value below is an exact small integer, read out of
+    // the float's bits (adding 2²³ puts it in the low mantissa bits). A
+    // rejected row's first half may be any bits: its four slots are
+    // written but never counted.
     const INT_MAGIC: f32 = 8_388_608.0;
     const INT_BITS: u32 = 0x4B00_0000;
     let mut first = [0u32; TILE];
