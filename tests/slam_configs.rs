@@ -1,11 +1,19 @@
 //! Every shipped config parses, and the default one equals the built-in defaults.
 
 use std::path::Path;
-use vcs_slam::slam::SlamConfig;
+use vcs_slam::slam::{SlamConfig, TrackOptimizer};
 
 #[test]
 fn shipped_configs_parse() {
-    for f in ["room0", "replica", "scannet", "tum", "splatam"] {
+    for f in [
+        "room0",
+        "room0_faithful",
+        "room0_fast",
+        "replica",
+        "scannet",
+        "tum",
+        "splatam",
+    ] {
         let p = format!("configs/{f}.toml");
         SlamConfig::resolve(Some(Path::new(&p)), None, &[]).unwrap_or_else(|e| panic!("{p}: {e}"));
     }
@@ -21,5 +29,21 @@ fn shipped_configs_parse() {
     assert_eq!(
         (t.tracking.iterations, t.prune.scene_radius_divisor),
         (200, 2.0)
+    );
+    // The faithful schedule is SplaTAM's: Adam tracking, 60 mapping iterations.
+    let f = SlamConfig::from_file(Path::new("configs/room0_faithful.toml")).unwrap();
+    assert_eq!(f.tracking.optimizer, TrackOptimizer::Adam);
+    assert_eq!(
+        (
+            f.tracking.iterations,
+            f.mapping.iterations,
+            f.mapping.first_iterations
+        ),
+        (40, 60, 60)
+    );
+    assert_eq!(f.dataset, d.dataset);
+    assert_eq!(
+        SlamConfig::default().tracking.optimizer,
+        TrackOptimizer::GaussNewton
     );
 }

@@ -1,4 +1,4 @@
-//! Same config and seed → bit-identical trajectory and map for 1 and 4
+//! Same config and seed → bit-identical trajectory and map for 1, 2 and 4
 //! rayon threads (the whole online loop: seeding, tracking, densification,
 //! mapping with semantics, pruning).
 
@@ -37,9 +37,14 @@ fn run_with(threads: usize) -> (Vec<Pose>, GaussianMap) {
 }
 
 #[test]
-fn identical_bits_for_1_and_4_threads() {
+fn identical_bits_for_1_2_and_4_threads() {
     let (t1, m1) = run_with(1);
-    let (t4, m4) = run_with(4);
+    for n in [2, 4] {
+        same_bits(&t1, &m1, run_with(n));
+    }
+}
+
+fn same_bits(t1: &[Pose], m1: &GaussianMap, (t4, m4): (Vec<Pose>, GaussianMap)) {
     assert_eq!(t1.len(), 7);
     for (a, b) in t1.iter().zip(&t4) {
         // Pose is f64; compare bit patterns, not values within a tolerance.

@@ -9,7 +9,7 @@ use vcs_slam::geom::Pose;
 use vcs_slam::map::gaussians::SeedOptions;
 use vcs_slam::map::{GaussianMap, ScaleKind};
 use vcs_slam::render::{RenderRequest, render};
-use vcs_slam::slam::config::{MappingConfig, TrackingConfig};
+use vcs_slam::slam::config::{MappingConfig, TrackOptimizer, TrackingConfig};
 use vcs_slam::slam::keyframes::Keyframe;
 use vcs_slam::slam::mapper::map_round;
 use vcs_slam::slam::tracker::track;
@@ -19,9 +19,9 @@ fn err(a: &Pose, b: &Pose) -> (f64, f64) {
     (d.translation.length(), d.rotation_angle())
 }
 
-#[test]
-fn tracking_recovers_a_perturbation() {
-    let intr = intrinsics(80, 60);
+/// A map fitted to frame 0 of the box room (60 mapping iterations).
+fn fitted_map(intr: &vcs_slam::geom::Intrinsics) -> GaussianMap {
+    let intr = *intr;
     let f0 = frame(0, &intr, &Pose::IDENTITY);
     let mut map = GaussianMap::new(ScaleKind::Isotropic, CLASSES);
     map.seed_from_rgbd(
@@ -57,6 +57,13 @@ fn tracking_recovers_a_perturbation() {
     )
     .unwrap();
     assert!(st.last.total < st.first.total, "{st:?}");
+    map
+}
+
+#[test]
+fn tracking_recovers_a_perturbation() {
+    let intr = intrinsics(80, 60);
+    let map = fitted_map(&intr);
     // The camera truly moved by 2 cm and ~1°; tracking starts at identity.
     // The observation is the fixed map's own rendering at the true pose, so
     // the test measures the tracker alone (map quality is the end-to-end
@@ -68,6 +75,7 @@ fn tracking_recovers_a_perturbation() {
     let (t0, r0) = err(&Pose::IDENTITY, &gt_cw);
     let cfg = TrackingConfig {
         iterations: 100,
+        optimizer: TrackOptimizer::Adam,
         ..Default::default()
     };
     let start = std::time::Instant::now();
@@ -81,4 +89,34 @@ fn tracking_recovers_a_perturbation() {
     assert!(tr.loss < tr.initial_loss);
     assert!(t1 < 0.05 * t0 && t1 < 1e-3, "translation error {t1}");
     assert!(r1 < 0.05 * r0 && r1 < 1e-3, "rotation error {r1}");
+}
+
+/// The Gauss–Newton tracker recovers a larger motion (4 cm, ~2.5°) from
+/// identity to sub-millimetre accuracy in far fewer renders than Adam's
+/// budget, and stops by itself (converged), not at its cap.
+#[test]
+fn gauss_newton_tracking_recovers_a_large_motion() {
+    let intr = intrinsics(80, 60);
+    let map = fitted_map(&intr);
+    let gt_wc = Pose::exp(&[0.03, -0.02, 0.015, 0.025, -0.03, 0.01]);
+    let gt_cw = gt_wc.inverse();
+    let (obs, _) = render(&map, &intr, &gt_cw, &RenderRequest::TRACKING).unwrap();
+    let (color, depth) = (obs.color.unwrap(), obs.depth.unwrap());
+    let (t0, r0) = err(&Pose::IDENTITY, &gt_cw);
+    assert!(t0 > 0.035 && r0 > 0.04, "{t0} {r0}");
+    let cfg = TrackingConfig {
+        iterations: 40,
+        optimizer: TrackOptimizer::GaussNewton,
+        ..Default::default()
+    };
+    let tr = track(&map, &intr, &color, &depth, &Pose::IDENTITY, &cfg).unwrap();
+    let (t1, r1) = err(&tr.pose_cw, &gt_cw);
+    eprintln!(
+        "GN: {t0:.4} m {r0:.4} rad -> {t1:.6} m {r1:.6} rad in {} renders; loss {} -> {}",
+        tr.iterations, tr.initial_loss, tr.loss
+    );
+    assert!(tr.loss < tr.initial_loss);
+    assert!(t1 < 1e-3 && r1 < 1e-3, "error {t1} m {r1} rad");
+    assert!(tr.iterations < 25, "{} renders", tr.iterations);
+    assert_eq!(tr.times.backward, 0.0, "no backward pass");
 }

@@ -55,5 +55,9 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         t.mapping_seconds / n as f64,
         sys.map().len()
     );
+    println!("{}", t.breakdown());
+    if let Some(b) = vcs_slam::eval::timing::peak_rss_bytes() {
+        println!("peak RSS {:.0} MB", b as f64 / 1e6);
+    }
     Ok(())
 }

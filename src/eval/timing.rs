@@ -5,6 +5,15 @@
 use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
 
+/// Peak resident set size of this process in bytes (`VmHWM` of
+/// `/proc/self/status`); `None` where the kernel does not report it.
+pub fn peak_rss_bytes() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
 /// A started stopwatch.
 #[derive(Clone, Copy, Debug)]
 pub struct Timer(Instant);

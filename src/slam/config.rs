@@ -81,6 +81,30 @@ pub struct TrackingConfig {
     pub silhouette_threshold: f32,
     /// Constant-velocity initialisation (else: copy the previous pose).
     pub constant_velocity: bool,
+    /// How the pose is optimised: `"adam"` (SplaTAM: `iterations` Adam
+    /// steps on the renderer's pose gradient, the best evaluated pose kept)
+    /// or `"gauss_newton"` (damped Gauss–Newton / IRLS steps on the same
+    /// loss from per-pixel pose Jacobians, each accepted only if the loss
+    /// falls, stopping at convergence; `iterations` caps the renders).
+    pub optimizer: TrackOptimizer,
+    /// Gauss–Newton: IRLS weight `1 / max(|r|, eps)` of a depth residual, metres.
+    pub gn_eps_depth: f64,
+    /// Gauss–Newton: the same floor for a colour residual (colour in [0, 1]).
+    pub gn_eps_color: f64,
+    /// Gauss–Newton: initial Levenberg–Marquardt damping (relative to the
+    /// diagonal of the normal matrix).
+    pub gn_damping: f64,
+    /// Gauss–Newton: converged when an accepted step moves the camera by
+    /// less than this (metres of translation plus radians of rotation).
+    pub gn_tolerance: f64,
+}
+
+/// Pose optimiser of the tracker.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrackOptimizer {
+    Adam,
+    GaussNewton,
 }
 
 impl Default for TrackingConfig {
@@ -93,6 +117,11 @@ impl Default for TrackingConfig {
             weight_color: 0.5,
             silhouette_threshold: 0.99,
             constant_velocity: true,
+            optimizer: TrackOptimizer::GaussNewton,
+            gn_eps_depth: 0.002,
+            gn_eps_color: 0.01,
+            gn_damping: 1e-3,
+            gn_tolerance: 2e-5,
         }
     }
 }
@@ -105,6 +134,11 @@ pub struct MappingConfig {
     pub every: usize,
     /// Optimisation iterations per mapping round.
     pub iterations: usize,
+    /// Iterations of frame 0's round, which builds the map every later frame
+    /// is tracked against: an under-fitted first map biases the tracking
+    /// loss's minimum (measured: frame 1 off by 0.7 cm after 60 iterations,
+    /// 0.03 cm after 150).
+    pub first_iterations: usize,
     /// Keyframe window size (overlap-ranked keyframes + latest keyframe + current frame).
     pub window: usize,
     /// Frame 0 and every `keyframe_every`-th frame become keyframes.
@@ -133,7 +167,8 @@ impl Default for MappingConfig {
     fn default() -> Self {
         Self {
             every: 8,
-            iterations: 60,
+            iterations: 30,
+            first_iterations: 150,
             window: 24,
             keyframe_every: 5,
             overlap_samples: 1600,
@@ -475,11 +510,17 @@ impl SlamConfig {
         nonneg("tracking.lr_translation", t.lr_translation)?;
         nonneg("tracking.weight_depth", t.weight_depth)?;
         nonneg("tracking.weight_color", t.weight_color)?;
+        pos("tracking.gn_eps_depth", t.gn_eps_depth)?;
+        pos("tracking.gn_eps_color", t.gn_eps_color)?;
+        pos("tracking.gn_damping", t.gn_damping)?;
+        nonneg("tracking.gn_tolerance", t.gn_tolerance)?;
         unit(
             "tracking.silhouette_threshold",
             t.silhouette_threshold as f64,
         )?;
         atleast1("mapping.every", m.every)?;
+        atleast1("mapping.iterations", m.iterations)?;
+        atleast1("mapping.first_iterations", m.first_iterations)?;
         atleast1("mapping.window", m.window)?;
         atleast1("mapping.keyframe_every", m.keyframe_every)?;
         atleast1("mapping.overlap_samples", m.overlap_samples)?;

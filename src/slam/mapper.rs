@@ -7,6 +7,7 @@
 
 use super::config::MappingConfig;
 use super::keyframes::Keyframe;
+use super::stages::{Lap, MapTimes};
 use crate::geom::Intrinsics;
 use crate::img::Image;
 use crate::loss::photometric::{Reduction, l1, ssim};
@@ -37,6 +38,9 @@ pub struct MappingStats {
     pub last: MappingTerms,
     /// Mean total loss over the iterations.
     pub mean_total: f64,
+    /// Where the time went (render, loss, backward, optimiser; the system
+    /// adds densification, window selection and pruning).
+    pub times: MapTimes,
 }
 
 /// Learning rates of the config as the optimiser's struct.
@@ -154,11 +158,19 @@ pub fn map_round(
     };
     let mut opt = MapAdam::new(map, &learning_rates(mcfg), settings);
     let mut sum = 0.0;
+    let mut lap = Lap::start();
+    let mut times = MapTimes::default();
     for it in 0..mcfg.iterations {
         // u32 range: the same draw on every platform.
         let k = rng.random_range(0..window.len() as u32) as usize;
         let kf = window[k];
         let (terms, grads, saved) = mapping_loss(map, intr, kf, mcfg, scfg)?;
+        // The render's own timers split the call into render and loss.
+        let ft = saved.timings();
+        let render_s = ft.project + ft.bin + ft.raster;
+        times.render += render_s;
+        times.loss -= render_s;
+        lap.lap(&mut times.loss);
         if it == 0 {
             st.first = terms;
         }
@@ -175,12 +187,15 @@ pub fn map_round(
                 pose: false,
             },
         )?;
+        lap.lap(&mut times.backward);
         let gp = g
             .params
             .ok_or_else(|| Error::invalid("render_backward", "parameter gradients missing"))?;
         opt.step(map, &gp)?;
+        lap.lap(&mut times.optimiser);
         st.iterations = it + 1;
     }
+    st.times = times;
     st.mean_total = sum / st.iterations.max(1) as f64;
     Ok(st)
 }

@@ -12,10 +12,11 @@ pub mod config;
 pub mod densify;
 pub mod keyframes;
 pub mod mapper;
+pub mod stages;
 pub mod system;
 pub mod tracker;
 
-pub use config::{Preset, SlamConfig};
+pub use config::{Preset, SlamConfig, TrackOptimizer};
 pub use system::{FrameResult, System, Timing};
 pub mod ablation;
 pub mod export;

@@ -169,6 +169,10 @@ pub fn run(
         sys.map().len(),
         total_start.elapsed().as_secs_f64()
     ))?;
+    logln(&timing.breakdown())?;
+    if let Some(b) = crate::eval::timing::peak_rss_bytes() {
+        logln(&format!("peak RSS {:.0} MB", b as f64 / 1e6))?;
+    }
     logln(&metrics.table())?;
     Ok(RunOutput {
         dir,

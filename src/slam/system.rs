@@ -7,6 +7,7 @@ use super::config::SlamConfig;
 use super::densify::{PruneStats, densify_mask, prune};
 use super::keyframes::{Keyframe, sample_points, select_window};
 use super::mapper::{MappingStats, map_round};
+use super::stages::{Lap, MapTimes, TrackTimes};
 use super::tracker::{TrackResult, constant_velocity, track};
 use crate::data::Frame;
 use crate::geom::{Intrinsics, Pose};
@@ -50,9 +51,18 @@ pub struct Timing {
     pub tracking_seconds: f64,
     pub mapping_seconds: f64,
     pub total_seconds: f64,
+    /// Tracking time split by stage.
+    pub track: TrackTimes,
+    /// Mapping time split by stage.
+    pub map: MapTimes,
 }
 
 impl Timing {
+    /// The per-stage split as text (milliseconds per frame and shares).
+    pub fn breakdown(&self) -> String {
+        super::stages::breakdown(&self.track, &self.map, self.frames)
+    }
+
     /// Frames per second of tracking, mapping and the whole loop (SPEC §5).
     pub fn fps(&self) -> (f64, f64, f64) {
         let f = self.frames as f64;
@@ -239,6 +249,7 @@ impl System {
                 &init,
                 &self.cfg.tracking,
             )?;
+            self.timing.track.add(&tr.times);
             res.lost = tr.pixels == 0;
             res.pose_cw = tr.pose_cw;
             res.tracking = Some(tr);
@@ -294,7 +305,10 @@ impl System {
         current: &Keyframe,
         densify: bool,
     ) -> Result<(usize, MappingStats, PruneStats)> {
+        let mut lap = Lap::start();
+        let mut times = MapTimes::default();
         let added = if densify { self.densify(current)? } else { 0 };
+        lap.lap(&mut times.densify);
         let pts = sample_points(
             &current.depth,
             &self.intr,
@@ -304,17 +318,26 @@ impl System {
         let ids = select_window(&self.keyframes, &pts, &self.intr, self.cfg.mapping.window);
         let mut window: Vec<&Keyframe> = ids.iter().map(|&i| &self.keyframes[i]).collect();
         window.push(current);
+        lap.lap(&mut times.keyframes);
+        let mut mcfg = self.cfg.mapping.clone();
+        if self.poses_cw.is_empty() {
+            mcfg.iterations = mcfg.first_iterations;
+        }
         let stats = map_round(
             &mut self.map,
             &self.intr,
             &window,
-            &self.cfg.mapping,
+            &mcfg,
             &self.cfg.semantic,
             &mut self.rng,
         )?;
+        let mut lap = Lap::start();
         let max_scale = self.cfg.prune.max_scale_fraction * self.scene_radius;
         let pruned = prune(&mut self.map, self.cfg.prune.min_opacity, max_scale);
         self.map.validate()?;
+        lap.lap(&mut times.prune);
+        times.add(&stats.times);
+        self.timing.map.add(&times);
         Ok((added, stats, pruned))
     }
 

@@ -3,7 +3,8 @@
 //! sensor depth and rendered silhouette above a threshold, a fixed number of
 //! iterations, and the pose with the lowest loss kept.
 
-use super::config::TrackingConfig;
+use super::config::{TrackOptimizer, TrackingConfig};
+use super::stages::{Lap, TrackTimes};
 use crate::geom::{Intrinsics, Pose};
 use crate::img::Image;
 use crate::loss::photometric::{Reduction, l1};
@@ -25,6 +26,8 @@ pub struct TrackResult {
     pub pixels: usize,
     /// Renders evaluated.
     pub iterations: usize,
+    /// Where the time went.
+    pub times: TrackTimes,
 }
 
 /// Constant-velocity prediction of `T_cw(t)` from the two previous
@@ -43,8 +46,11 @@ fn loss_and_grads(
     color: &Image,
     depth: &Image,
     cfg: &TrackingConfig,
+    lap: &mut Lap,
+    times: &mut TrackTimes,
 ) -> Result<(f64, usize, ImageGrads, crate::render::Saved)> {
     let (out, saved) = render(map, intr, pose_cw, &RenderRequest::TRACKING)?;
+    lap.lap(&mut times.render);
     let (rc, rd, rs) = match (&out.color, &out.depth, &out.silhouette) {
         (Some(c), Some(d), Some(s)) => (c, d, s),
         _ => return Err(Error::invalid("render", "tracking outputs missing")),
@@ -67,7 +73,24 @@ fn loss_and_grads(
         depth: Some(gd),
         ..Default::default()
     };
+    lap.lap(&mut times.loss);
     Ok((loss, pixels, grads, saved))
+}
+
+/// Tracks one frame with the optimiser `cfg.optimizer` selects: [`track_adam`]
+/// (SplaTAM's schedule) or [`track_gauss_newton`].
+pub fn track(
+    map: &GaussianMap,
+    intr: &Intrinsics,
+    color: &Image,
+    depth: &Image,
+    init_cw: &Pose,
+    cfg: &TrackingConfig,
+) -> Result<TrackResult> {
+    match cfg.optimizer {
+        TrackOptimizer::Adam => track_adam(map, intr, color, depth, init_cw, cfg),
+        TrackOptimizer::GaussNewton => track_gauss_newton(map, intr, color, depth, init_cw, cfg),
+    }
 }
 
 /// Tracks one frame: starting from `init_cw`, runs `cfg.iterations` loss
@@ -76,7 +99,7 @@ fn loss_and_grads(
 /// chosen (an empty mask gives a loss of 0 without meaning anything); if no
 /// evaluated pose has pixels in the mask, `init_cw` is returned with
 /// `pixels = 0` and the caller decides.
-pub fn track(
+pub fn track_adam(
     map: &GaussianMap,
     intr: &Intrinsics,
     color: &Image,
@@ -95,9 +118,13 @@ pub fn track(
         initial_loss: 0.0,
         pixels: 0,
         iterations: 0,
+        times: TrackTimes::default(),
     };
+    let mut lap = Lap::start();
+    let mut times = TrackTimes::default();
     for it in 0..cfg.iterations {
-        let (loss, pixels, grads, saved) = loss_and_grads(map, intr, &pose, color, depth, cfg)?;
+        let (loss, pixels, grads, saved) =
+            loss_and_grads(map, intr, &pose, color, depth, cfg, &mut lap, &mut times)?;
         if it == 0 {
             best.initial_loss = loss;
         }
@@ -121,11 +148,277 @@ pub fn track(
                 pose: true,
             },
         )?;
+        lap.lap(&mut times.backward);
         let gp = g
             .pose
             .ok_or_else(|| Error::invalid("render_backward", "pose gradient missing"))?;
         pose = opt.step(&pose, &gp)?;
+        lap.lap(&mut times.optimiser);
     }
+    best.times = times;
+    if best.pixels == 0 {
+        best.loss = best.initial_loss;
+    }
+    Ok(best)
+}
+
+/// The tracking loss at one pose with the IRLS normal equations of its
+/// Gauss–Newton step: `h` (upper triangle of the 6×6 `Σ w J Jᵀ`, row-major)
+/// and `g = Σ w r J`, `J = ∂r/∂δ` for `T_cw ← exp(δ)·T_cw`.
+#[derive(Clone, Copy, Debug, Default)]
+struct Normal {
+    loss: f64,
+    pixels: usize,
+    h: [f64; 21],
+    g: [f64; 6],
+}
+
+impl Normal {
+    fn add(&mut self, o: &Normal) {
+        self.loss += o.loss;
+        self.pixels += o.pixels;
+        self.h.iter_mut().zip(&o.h).for_each(|(a, b)| *a += b);
+        self.g.iter_mut().zip(&o.g).for_each(|(a, b)| *a += b);
+    }
+    /// Adds one residual `r` with Jacobian `j` and IRLS weight `w`.
+    #[inline]
+    fn push(&mut self, j: &[f64; 6], r: f64, w: f64) {
+        let mut k = 0;
+        for a in 0..6 {
+            let wa = w * j[a];
+            for b in a..6 {
+                self.h[k] += wa * j[b];
+                k += 1;
+            }
+            self.g[a] += wa * r;
+        }
+    }
+}
+
+/// Rows per reduction chunk: a fixed size, so the f64 sums have the same
+/// order (and bits) for any thread count.
+const NE_ROWS: usize = 8;
+
+/// The tracking loss (the same masked `w_D·Σ|ΔD| + w_C·Σ|ΔI|` as
+/// [`track_adam`]) and its normal equations at the rendered images.
+///
+/// Per-pixel Jacobians treat the rendered surface as fixed in the world:
+/// a pixel's camera point `X = D̂·K⁻¹(u, v, 1)` (`D̂ = D / S`) moves by
+/// `dX = ρ + φ × X`, so the rendered depth changes by
+/// `dX_z − ∇D·π'(X)·dX` and a colour channel by `−∇I·π'(X)·dX`, with image
+/// gradients by central differences of the render. Pixels whose 4-neighbours
+/// are outside the mask or across a depth step (> 10 % of D̂) give no
+/// Jacobian (their residuals still count in the loss). L1 by IRLS: weight
+/// `w / max(|r|, eps)`.
+#[allow(clippy::too_many_arguments)]
+fn normal_equations(
+    intr: &Intrinsics,
+    rc: &Image,
+    rd: &Image,
+    rs: &Image,
+    color: &Image,
+    depth: &Image,
+    cfg: &TrackingConfig,
+) -> Normal {
+    use rayon::prelude::*;
+    let (w, h) = (intr.width, intr.height);
+    let thr = cfg.silhouette_threshold;
+    let (d, s, o) = (rd.plane(0), rs.plane(0), depth.plane(0));
+    let (wd, wc) = (cfg.weight_depth, cfg.weight_color);
+    let inside = |p: usize| o[p] > 0.0 && s[p] > thr;
+    let chunks: Vec<Normal> = (0..h.div_ceil(NE_ROWS))
+        .into_par_iter()
+        .map(|c| {
+            let mut ne = Normal::default();
+            for y in c * NE_ROWS..((c + 1) * NE_ROWS).min(h) {
+                for x in 0..w {
+                    let p = y * w + x;
+                    if !inside(p) {
+                        continue;
+                    }
+                    ne.pixels += 1;
+                    let r_d = (d[p] - o[p]) as f64;
+                    let mut l = wd * r_d.abs();
+                    let r_c: [f64; 3] =
+                        std::array::from_fn(|k| (rc.plane(k)[p] - color.plane(k)[p]) as f64);
+                    l += wc * r_c.iter().map(|r| r.abs()).sum::<f64>();
+                    ne.loss += l;
+                    if x == 0 || y == 0 || x + 1 == w || y + 1 == h {
+                        continue;
+                    }
+                    let nb = [p - 1, p + 1, p - w, p + w];
+                    let z = (d[p] / s[p]) as f64;
+                    let step = |q: usize| ((d[q] - d[p]) as f64).abs() > 0.1 * z;
+                    if nb.iter().any(|&q| !inside(q) || step(q)) {
+                        continue;
+                    }
+                    let grad = |img: &[f32]| {
+                        (
+                            0.5 * (img[p + 1] - img[p - 1]) as f64,
+                            0.5 * (img[p + w] - img[p - w]) as f64,
+                        )
+                    };
+                    let (xf, yf) = (x as f64, y as f64);
+                    let jd = pixel_jacobian(intr, xf, yf, z, grad(d), 1.0);
+                    ne.push(&jd, r_d, wd / r_d.abs().max(cfg.gn_eps_depth));
+                    for (k, &r) in r_c.iter().enumerate() {
+                        let jk = pixel_jacobian(intr, xf, yf, z, grad(rc.plane(k)), 0.0);
+                        ne.push(&jk, r, wc / r.abs().max(cfg.gn_eps_color));
+                    }
+                }
+            }
+            ne
+        })
+        .collect();
+    let mut total = Normal::default();
+    chunks.iter().for_each(|c| total.add(c));
+    total
+}
+
+/// `∂v/∂δ` (δ = `[ρ, φ]`, `T_cw ← exp(δ)·T_cw`) of an image value `v` at
+/// pixel `(x, y)` that shows a world-fixed surface point at camera depth
+/// `z`, from the image gradient `(gx, gy)` (per pixel) of `v`: the point
+/// moves by `dX = ρ + φ × X`, so `dv = dz·dX_z − ∇v·π'(X)·dX` with `dz = 1`
+/// for a depth image (the value is `X_z`) and 0 for colour.
+fn pixel_jacobian(
+    intr: &Intrinsics,
+    x: f64,
+    y: f64,
+    z: f64,
+    grad: (f64, f64),
+    dz: f64,
+) -> [f64; 6] {
+    let (fx, fy) = (intr.fx as f64, intr.fy as f64);
+    let (xc, yc) = ((x - intr.cx as f64) * z / fx, (y - intr.cy as f64) * z / fy);
+    let (gx, gy) = grad;
+    // a = dz·e_z − π'(X)ᵀ∇v; then dv = a·dX = a·ρ + (X × a)·φ.
+    let a = [
+        -fx * gx / z,
+        -fy * gy / z,
+        dz + (fx * xc * gx + fy * yc * gy) / (z * z),
+    ];
+    [
+        a[0],
+        a[1],
+        a[2],
+        yc * a[2] - z * a[1],
+        z * a[0] - xc * a[2],
+        xc * a[1] - yc * a[0],
+    ]
+}
+
+/// Solves `(H + λ·diag(H)) δ = −g` by Cholesky (H from its upper triangle).
+/// `None` when the damped matrix is not positive definite.
+fn damped_step(ne: &Normal, lambda: f64) -> Option<[f64; 6]> {
+    let mut a = [[0.0f64; 6]; 6];
+    let mut k = 0;
+    for i in 0..6 {
+        for j in i..6 {
+            a[i][j] = ne.h[k];
+            a[j][i] = ne.h[k];
+            k += 1;
+        }
+    }
+    for (i, row) in a.iter_mut().enumerate() {
+        row[i] *= 1.0 + lambda;
+    }
+    let mut l = [[0.0f64; 6]; 6];
+    for i in 0..6 {
+        for j in 0..=i {
+            let s = a[i][j] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>();
+            if i == j {
+                if !(s > 0.0) || !s.is_finite() {
+                    return None;
+                }
+                l[i][i] = s.sqrt();
+            } else {
+                l[i][j] = s / l[j][j];
+            }
+        }
+    }
+    let mut y = [0.0f64; 6];
+    for i in 0..6 {
+        y[i] = (-ne.g[i] - (0..i).map(|k| l[i][k] * y[k]).sum::<f64>()) / l[i][i];
+    }
+    let mut x = [0.0f64; 6];
+    for i in (0..6).rev() {
+        x[i] = (y[i] - (i + 1..6).map(|k| l[k][i] * x[k]).sum::<f64>()) / l[i][i];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+/// Tracks one frame by damped Gauss–Newton (Levenberg–Marquardt) on the
+/// tracking loss of [`track_adam`], L1 by IRLS: each render gives the loss
+/// and the normal equations ([`normal_equations`]); a step is kept only
+/// when the loss at the new pose is lower (the damping then falls tenfold,
+/// else it rises tenfold and the step is retried from the kept pose). Stops
+/// when an accepted step is shorter than `cfg.gn_tolerance`, after three
+/// rejections in a row, or after `cfg.iterations` renders. Forward renders
+/// only: no backward pass. Returns the kept pose (the lowest loss seen with
+/// a non-empty mask), with the same conventions as [`track_adam`].
+pub fn track_gauss_newton(
+    map: &GaussianMap,
+    intr: &Intrinsics,
+    color: &Image,
+    depth: &Image,
+    init_cw: &Pose,
+    cfg: &TrackingConfig,
+) -> Result<TrackResult> {
+    color.check_shape("frame colour", intr.width, intr.height, 3)?;
+    depth.check_shape("frame depth", intr.width, intr.height, 1)?;
+    let mut lap = Lap::start();
+    let mut times = TrackTimes::default();
+    let eval = |pose: &Pose, lap: &mut Lap, times: &mut TrackTimes| -> Result<Normal> {
+        let (out, _saved) = render(map, intr, pose, &RenderRequest::TRACKING)?;
+        lap.lap(&mut times.render);
+        let (rc, rd, rs) = match (&out.color, &out.depth, &out.silhouette) {
+            (Some(c), Some(d), Some(s)) => (c, d, s),
+            _ => return Err(Error::invalid("render", "tracking outputs missing")),
+        };
+        let ne = normal_equations(intr, rc, rd, rs, color, depth, cfg);
+        lap.lap(&mut times.loss);
+        Ok(ne)
+    };
+    let mut ne = eval(init_cw, &mut lap, &mut times)?;
+    let mut best = TrackResult {
+        pose_cw: *init_cw,
+        loss: ne.loss,
+        initial_loss: ne.loss,
+        pixels: ne.pixels,
+        iterations: 1,
+        times: TrackTimes::default(),
+    };
+    let mut lambda = cfg.gn_damping;
+    let mut rejected = 0;
+    while best.iterations < cfg.iterations && best.pixels > 0 && rejected < 3 {
+        let Some(delta) = damped_step(&ne, lambda) else {
+            lambda *= 10.0;
+            rejected += 1;
+            continue;
+        };
+        let pose = Pose::exp(&delta).compose(&best.pose_cw);
+        lap.lap(&mut times.optimiser);
+        let cand = eval(&pose, &mut lap, &mut times)?;
+        best.iterations += 1;
+        if cand.pixels > 0 && cand.loss < best.loss {
+            best.pose_cw = pose;
+            best.loss = cand.loss;
+            best.pixels = cand.pixels;
+            ne = cand;
+            lambda = (lambda * 0.1).max(1e-9);
+            rejected = 0;
+            let len = delta[..3].iter().map(|v| v * v).sum::<f64>().sqrt()
+                + delta[3..].iter().map(|v| v * v).sum::<f64>().sqrt();
+            if len < cfg.gn_tolerance {
+                break;
+            }
+        } else {
+            lambda *= 10.0;
+            rejected += 1;
+        }
+    }
+    lap.lap(&mut times.optimiser);
+    best.times = times;
     if best.pixels == 0 {
         best.loss = best.initial_loss;
     }
@@ -150,5 +443,102 @@ mod tests {
                 .iter()
                 .all(|v| v.abs() < 1e-12)
         );
+    }
+}
+
+#[cfg(test)]
+mod gauss_newton_tests {
+    use super::*;
+    use glam::DVec3;
+
+    /// Depth and a linear colour of the plane `n·P = c` (world) seen through
+    /// continuous pixel `(x, y)` from `pose_cw`.
+    fn plane_at(intr: &Intrinsics, pose_cw: &Pose, x: f64, y: f64) -> (f64, f64) {
+        let (n, c) = (DVec3::new(0.2, -0.3, 1.0).normalize(), 2.5);
+        let wc = pose_cw.inverse();
+        let dc = DVec3::new(
+            (x - intr.cx as f64) / intr.fx as f64,
+            (y - intr.cy as f64) / intr.fy as f64,
+            1.0,
+        );
+        let (o, d) = (wc.translation, wc.rotation * dc);
+        let t = (c - n.dot(o)) / n.dot(d);
+        let p = o + d * t;
+        (t, 0.4 + 0.3 * p.x - 0.2 * p.y + 0.1 * p.z)
+    }
+
+    /// The fixed-surface pose Jacobian against central finite differences of
+    /// the exact depth and colour of a tilted, textured plane, per tangent
+    /// direction, at pixels across the image.
+    #[test]
+    fn pixel_jacobian_matches_finite_differences() {
+        let intr = Intrinsics::new(220.0, 210.0, 159.5, 119.5, 320, 240).unwrap();
+        let pose = Pose::exp(&[0.1, -0.05, 0.2, 0.05, -0.1, 0.03]);
+        for &(x, y) in &[(10.0, 12.0), (160.0, 120.0), (300.0, 50.0), (40.0, 230.0)] {
+            let (z, _) = plane_at(&intr, &pose, x, y);
+            let g = |sel: fn((f64, f64)) -> f64| {
+                let e = 1e-3;
+                let f = |dx: f64, dy: f64| sel(plane_at(&intr, &pose, x + dx, y + dy));
+                (
+                    (f(e, 0.0) - f(-e, 0.0)) / (2.0 * e),
+                    (f(0.0, e) - f(0.0, -e)) / (2.0 * e),
+                )
+            };
+            let jd = pixel_jacobian(&intr, x, y, z, g(|v| v.0), 1.0);
+            let jc = pixel_jacobian(&intr, x, y, z, g(|v| v.1), 0.0);
+            for k in 0..6 {
+                let h = 1e-6;
+                let mut d = [0.0; 6];
+                d[k] = h;
+                let plus = plane_at(&intr, &Pose::exp(&d).compose(&pose), x, y);
+                d[k] = -h;
+                let minus = plane_at(&intr, &Pose::exp(&d).compose(&pose), x, y);
+                let fd_d = (plus.0 - minus.0) / (2.0 * h);
+                let fd_c = (plus.1 - minus.1) / (2.0 * h);
+                let tol = |v: f64| 1e-4 * (1.0 + v.abs());
+                assert!(
+                    (fd_d - jd[k]).abs() < tol(fd_d),
+                    "depth k={k} at ({x},{y}): fd {fd_d} vs {}",
+                    jd[k]
+                );
+                assert!(
+                    (fd_c - jc[k]).abs() < tol(fd_c),
+                    "colour k={k} at ({x},{y}): fd {fd_c} vs {}",
+                    jc[k]
+                );
+            }
+        }
+    }
+
+    /// The damped solve returns the exact solution of a known system and
+    /// refuses an indefinite one.
+    #[test]
+    fn damped_step_solves_the_normal_equations() {
+        let a = [
+            [4.0, 1.0, 0.5, 0.0, 0.2, 0.1],
+            [1.0, 3.0, 0.2, 0.1, 0.0, 0.3],
+            [0.5, 0.2, 5.0, 0.4, 0.1, 0.0],
+            [0.0, 0.1, 0.4, 2.0, 0.3, 0.2],
+            [0.2, 0.0, 0.1, 0.3, 6.0, 0.5],
+            [0.1, 0.3, 0.0, 0.2, 0.5, 3.5],
+        ];
+        let mut ne = Normal::default();
+        let mut k = 0;
+        for i in 0..6 {
+            for j in i..6 {
+                ne.h[k] = a[i][j];
+                k += 1;
+            }
+        }
+        let want = [0.1, -0.2, 0.3, 0.05, -0.4, 0.25];
+        for i in 0..6 {
+            ne.g[i] = -(0..6).map(|j| a[i][j] * want[j]).sum::<f64>();
+        }
+        let x = damped_step(&ne, 0.0).unwrap();
+        for i in 0..6 {
+            assert!((x[i] - want[i]).abs() < 1e-12, "{x:?}");
+        }
+        ne.h[0] = -1.0;
+        assert!(damped_step(&ne, 0.0).is_none());
     }
 }

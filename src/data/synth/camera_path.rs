@@ -68,8 +68,9 @@ pub fn camera_to_room(
     let (height, jitter, margin) = (cfg.height as f64, cfg.jitter as f64, cfg.margin as f64);
 
     let mut out = Vec::with_capacity(frames);
+    let frame_step = cfg.frame_step as f64;
     for i in 0..frames {
-        let t = i as f64;
+        let t = i as f64 * frame_step;
         let dist = start + speed * t;
         let mut p = curve(param_at(dist));
         p.z += height;

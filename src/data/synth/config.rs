@@ -107,6 +107,17 @@ pub struct PathConfig {
     /// Minimum clearance between the camera and any wall or furniture, metres.
     #[serde(default = "d_margin")]
     pub margin: f32,
+    /// Path time per frame, in frames of the path above: frame `i` is the
+    /// path at time `i · frame_step`, like keeping every `frame_step`-th
+    /// frame of a sequence (3 with `speed = 0.015` gives ≈ 4.5 cm and
+    /// 2–3° per frame, a handheld camera at 10 Hz). Jitter and wander then
+    /// move `frame_step` times as fast per frame too.
+    #[serde(default = "d_frame_step")]
+    pub frame_step: f32,
+}
+
+fn d_frame_step() -> f32 {
+    1.0
 }
 
 /// `[render]`.
@@ -257,6 +268,7 @@ impl Default for PathConfig {
             height: d_height(),
             jitter: d_jitter_m(),
             margin: d_margin(),
+            frame_step: d_frame_step(),
         }
     }
 }
@@ -382,6 +394,7 @@ impl SynthConfig {
         finite_in("path.height", p.height, 0.5, s.size[2] - 0.3)?;
         finite_in("path.jitter", p.jitter, 0.0, 0.2)?;
         finite_in("path.margin", p.margin, 0.05, 1.0)?;
+        finite_in("path.frame_step", p.frame_step, 0.01, 100.0)?;
         if !(1..=8).contains(&self.render.supersample) {
             return Err(Error::config("render.supersample", "must be in 1..=8"));
         }
