@@ -167,7 +167,7 @@ impl Default for MappingConfig {
     fn default() -> Self {
         Self {
             every: 8,
-            iterations: 30,
+            iterations: 60,
             first_iterations: 150,
             window: 24,
             keyframe_every: 5,
@@ -609,6 +609,8 @@ mod tests {
         assert_eq!(c.tracking.iterations, 40);
         assert_eq!(c.mapping.every, 8);
         assert_eq!(c.mapping.iterations, 60);
+        assert_eq!(c.mapping.first_iterations, 150);
+        assert_eq!(c.tracking.optimizer, TrackOptimizer::GaussNewton);
         assert_eq!(c.mapping.window, 24);
         assert_eq!(c.mapping.lambda_semantic, 0.01);
         assert_eq!(c.mapping.adam_eps, 1e-15);

@@ -39,6 +39,7 @@ pub fn constant_velocity(prev2: &Pose, prev: &Pose) -> Pose {
 /// The tracking loss at `pose_cw` and its image gradients (scaled by the
 /// weights), with the number of pixels in the mask. Only the mask depends on
 /// the silhouette; no gradient flows through it (SplaTAM detaches it too).
+#[allow(clippy::too_many_arguments)]
 fn loss_and_grads(
     map: &GaussianMap,
     intr: &Intrinsics,
@@ -173,6 +174,7 @@ struct Normal {
     g: [f64; 6],
 }
 
+#[allow(clippy::needless_range_loop)]
 impl Normal {
     fn add(&mut self, o: &Normal) {
         self.loss += o.loss;
@@ -309,6 +311,8 @@ fn pixel_jacobian(
 
 /// Solves `(H + λ·diag(H)) δ = −g` by Cholesky (H from its upper triangle).
 /// `None` when the damped matrix is not positive definite.
+// Index loops read as the textbook 6×6 algorithm.
+#[allow(clippy::needless_range_loop)]
 fn damped_step(ne: &Normal, lambda: f64) -> Option<[f64; 6]> {
     let mut a = [[0.0f64; 6]; 6];
     let mut k = 0;
@@ -327,7 +331,7 @@ fn damped_step(ne: &Normal, lambda: f64) -> Option<[f64; 6]> {
         for j in 0..=i {
             let s = a[i][j] - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>();
             if i == j {
-                if !(s > 0.0) || !s.is_finite() {
+                if s.is_nan() || s <= 0.0 || !s.is_finite() {
                     return None;
                 }
                 l[i][i] = s.sqrt();
@@ -513,6 +517,7 @@ mod gauss_newton_tests {
     /// The damped solve returns the exact solution of a known system and
     /// refuses an indefinite one.
     #[test]
+    #[allow(clippy::needless_range_loop)]
     fn damped_step_solves_the_normal_equations() {
         let a = [
             [4.0, 1.0, 0.5, 0.0, 0.2, 0.1],
