@@ -27,6 +27,13 @@ impl Timer {
     pub fn elapsed_s(&self) -> f64 {
         self.0.elapsed().as_secs_f64()
     }
+    /// Adds the seconds since the start or the previous lap to `slot` and
+    /// restarts: consecutive laps split a span into stages with no gaps.
+    pub fn lap(&mut self, slot: &mut f64) {
+        let now = Instant::now();
+        *slot += (now - self.0).as_secs_f64();
+        self.0 = now;
+    }
 }
 
 /// Accumulated wall time per SLAM phase, in seconds.

@@ -7,7 +7,8 @@
 
 use super::config::MappingConfig;
 use super::keyframes::Keyframe;
-use super::stages::{Lap, MapTimes};
+use super::stages::MapTimes;
+use crate::eval::timing::Timer;
 use crate::geom::Intrinsics;
 use crate::img::Image;
 use crate::loss::photometric::{Reduction, l1, ssim};
@@ -158,7 +159,7 @@ pub fn map_round(
     };
     let mut opt = MapAdam::new(map, &learning_rates(mcfg), settings);
     let mut sum = 0.0;
-    let mut lap = Lap::start();
+    let mut lap = Timer::start();
     let mut times = MapTimes::default();
     for it in 0..mcfg.iterations {
         // u32 range: the same draw on every platform.
@@ -166,11 +167,12 @@ pub fn map_round(
         let kf = window[k];
         let (terms, grads, saved) = mapping_loss(map, intr, kf, mcfg, scfg)?;
         // The render's own timers split the call into render and loss.
+        let mut call = 0.0;
+        lap.lap(&mut call);
         let ft = saved.timings();
         let render_s = ft.project + ft.bin + ft.raster;
         times.render += render_s;
-        times.loss -= render_s;
-        lap.lap(&mut times.loss);
+        times.loss += call - render_s;
         if it == 0 {
             st.first = terms;
         }

@@ -2,8 +2,6 @@
 //! mapping, accumulated over frames. Printed by `vcs-slam bench` and at the
 //! end of `log.txt`, so anyone can see the split of their own run.
 
-use std::time::Instant;
-
 /// Tracking stages, seconds.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct TrackTimes {
@@ -67,21 +65,6 @@ impl MapTimes {
         self.backward += o.backward;
         self.optimiser += o.optimiser;
         self.prune += o.prune;
-    }
-}
-
-/// A lap timer: `lap(&mut slot)` adds the time since the previous lap (or
-/// the start) to `slot`.
-pub(crate) struct Lap(Instant);
-
-impl Lap {
-    pub fn start() -> Self {
-        Self(Instant::now())
-    }
-    pub fn lap(&mut self, slot: &mut f64) {
-        let now = Instant::now();
-        *slot += (now - self.0).as_secs_f64();
-        self.0 = now;
     }
 }
 

@@ -7,9 +7,10 @@ use super::config::SlamConfig;
 use super::densify::{PruneStats, densify_mask, prune};
 use super::keyframes::{Keyframe, sample_points, select_window};
 use super::mapper::{MappingStats, map_round};
-use super::stages::{Lap, MapTimes, TrackTimes};
+use super::stages::{MapTimes, TrackTimes};
 use super::tracker::{TrackResult, constant_velocity, track};
 use crate::data::Frame;
+use crate::eval::timing::Timer;
 use crate::geom::{Intrinsics, Pose};
 use crate::map::GaussianMap;
 use crate::map::gaussians::SeedOptions;
@@ -305,7 +306,7 @@ impl System {
         current: &Keyframe,
         densify: bool,
     ) -> Result<(usize, MappingStats, PruneStats)> {
-        let mut lap = Lap::start();
+        let mut lap = Timer::start();
         let mut times = MapTimes::default();
         let added = if densify { self.densify(current)? } else { 0 };
         lap.lap(&mut times.densify);
@@ -331,7 +332,7 @@ impl System {
             &self.cfg.semantic,
             &mut self.rng,
         )?;
-        let mut lap = Lap::start();
+        let mut lap = Timer::start();
         let max_scale = self.cfg.prune.max_scale_fraction * self.scene_radius;
         let pruned = prune(&mut self.map, self.cfg.prune.min_opacity, max_scale);
         self.map.validate()?;

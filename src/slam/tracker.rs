@@ -4,7 +4,8 @@
 //! iterations, and the pose with the lowest loss kept.
 
 use super::config::{TrackOptimizer, TrackingConfig};
-use super::stages::{Lap, TrackTimes};
+use super::stages::TrackTimes;
+use crate::eval::timing::Timer;
 use crate::geom::{Intrinsics, Pose};
 use crate::img::Image;
 use crate::loss::photometric::{Reduction, l1};
@@ -47,7 +48,7 @@ fn loss_and_grads(
     color: &Image,
     depth: &Image,
     cfg: &TrackingConfig,
-    lap: &mut Lap,
+    lap: &mut Timer,
     times: &mut TrackTimes,
 ) -> Result<(f64, usize, ImageGrads, crate::render::Saved)> {
     let (out, saved) = render(map, intr, pose_cw, &RenderRequest::TRACKING)?;
@@ -76,6 +77,12 @@ fn loss_and_grads(
     };
     lap.lap(&mut times.loss);
     Ok((loss, pixels, grads, saved))
+}
+
+/// The frame's colour and depth have the camera's size.
+fn check_frame(intr: &Intrinsics, color: &Image, depth: &Image) -> Result<()> {
+    color.check_shape("frame colour", intr.width, intr.height, 3)?;
+    depth.check_shape("frame depth", intr.width, intr.height, 1)
 }
 
 /// Tracks one frame with the optimiser `cfg.optimizer` selects: [`track_adam`]
@@ -108,8 +115,7 @@ pub fn track_adam(
     init_cw: &Pose,
     cfg: &TrackingConfig,
 ) -> Result<TrackResult> {
-    color.check_shape("frame colour", intr.width, intr.height, 3)?;
-    depth.check_shape("frame depth", intr.width, intr.height, 1)?;
+    check_frame(intr, color, depth)?;
     let mut opt =
         PoseAdam::from_splatam(cfg.lr_translation, cfg.lr_rotation, AdamSettings::default());
     let mut pose = *init_cw;
@@ -121,7 +127,7 @@ pub fn track_adam(
         iterations: 0,
         times: TrackTimes::default(),
     };
-    let mut lap = Lap::start();
+    let mut lap = Timer::start();
     let mut times = TrackTimes::default();
     for it in 0..cfg.iterations {
         let (loss, pixels, grads, saved) =
@@ -368,11 +374,10 @@ pub fn track_gauss_newton(
     init_cw: &Pose,
     cfg: &TrackingConfig,
 ) -> Result<TrackResult> {
-    color.check_shape("frame colour", intr.width, intr.height, 3)?;
-    depth.check_shape("frame depth", intr.width, intr.height, 1)?;
-    let mut lap = Lap::start();
+    check_frame(intr, color, depth)?;
+    let mut lap = Timer::start();
     let mut times = TrackTimes::default();
-    let eval = |pose: &Pose, lap: &mut Lap, times: &mut TrackTimes| -> Result<Normal> {
+    let eval = |pose: &Pose, lap: &mut Timer, times: &mut TrackTimes| -> Result<Normal> {
         let (out, _saved) = render(map, intr, pose, &RenderRequest::TRACKING)?;
         lap.lap(&mut times.render);
         let (rc, rd, rs) = match (&out.color, &out.depth, &out.silhouette) {
