@@ -32,6 +32,20 @@ fn run_with(threads: usize) -> (Vec<Pose>, GaussianMap) {
         for i in 0..7 {
             sys.process(&frame(i, &intr, &trajectory(i))).unwrap();
         }
+        // The stage split lies inside the phase spans it splits.
+        let t = sys.timing();
+        let (tr, mp) = (t.track.total(), t.map.total());
+        assert!(
+            tr > 0.0 && tr <= t.tracking_seconds,
+            "{tr} vs {}",
+            t.tracking_seconds
+        );
+        assert!(t.map.render > 0.0 && t.map.backward > 0.0, "{:?}", t.map);
+        assert!(
+            mp > 0.0 && mp <= t.mapping_seconds,
+            "{mp} vs {}",
+            t.mapping_seconds
+        );
         (sys.trajectory_cw().to_vec(), sys.map().clone())
     })
 }
