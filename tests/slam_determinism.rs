@@ -4,9 +4,15 @@
 
 mod slam_common;
 
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use slam_common::*;
 use vcs_slam::geom::Pose;
 use vcs_slam::map::GaussianMap;
+use vcs_slam::map::ScaleKind;
+use vcs_slam::map::gaussians::SeedOptions;
+use vcs_slam::slam::keyframes::Keyframe;
+use vcs_slam::slam::mapper::map_round;
 use vcs_slam::slam::{SlamConfig, System};
 
 fn run_with(threads: usize) -> (Vec<Pose>, GaussianMap) {
@@ -76,23 +82,119 @@ fn same_bits(t1: &[Pose], m1: &GaussianMap, (t4, m4): (Vec<Pose>, GaussianMap)) 
         };
         assert_eq!(bits(a), bits(b));
     }
-    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(m1.len(), m4.len());
     assert!(!m1.is_empty());
-    for (a, b) in [
-        (&m1.means, &m4.means),
-        (&m1.log_scales, &m4.log_scales),
-        (&m1.quats, &m4.quats),
-        (&m1.opacity_logits, &m4.opacity_logits),
-        (&m1.colors, &m4.colors),
-        (&m1.semantics, &m4.semantics),
-    ] {
-        assert_eq!(bits(a), bits(b));
-    }
+    same_map_bits(m1, &m4);
     assert_eq!(m1.added_at, m4.added_at);
     // The run did real work: the map changed from its seed and grew.
     assert!(
         m1.added_at.iter().any(|&t| t > 0),
         "densification never added"
     );
+}
+
+/// A mapping round on the Gaussians its window may see (the default) gives
+/// the same bits as one on the whole map, and really leaves some out: the
+/// map is seeded from a frame looking forward and one looking backward, the
+/// window holds only forward-looking keyframes.
+#[test]
+fn window_culling_changes_no_bit() {
+    let (intr, map, kfs) = two_sided_scene();
+    let window = [&kfs[0], &kfs[1]];
+    let cfg = SlamConfig::default();
+    let round = |culling: bool| {
+        let mut mcfg = cfg.mapping.clone();
+        mcfg.iterations = 5;
+        mcfg.window_culling = culling;
+        let mut m = map.clone();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let st = map_round(&mut m, &intr, &window, &mcfg, &cfg.semantic, &mut rng).unwrap();
+        (m, st.active)
+    };
+    let (culled, active) = round(true);
+    let (full, all) = round(false);
+    assert_eq!(all, map.len());
+    assert!(active < map.len() * 3 / 4, "{active} of {}", map.len());
+    same_map_bits(&culled, &full);
+    // The round did change the visible part.
+    assert_ne!(bits(&culled.means), bits(&map.means));
+}
+
+/// `mapping.current_share = 1` renders the current frame (the window's last
+/// member) in every iteration: the same bits as a window of that frame alone.
+#[test]
+fn current_share_one_maps_only_the_current_frame() {
+    let (intr, map, kfs) = two_sided_scene();
+    let cfg = SlamConfig::default();
+    let round = |window: &[&Keyframe], share: f64| {
+        let mut mcfg = cfg.mapping.clone();
+        mcfg.iterations = 4;
+        mcfg.current_share = share;
+        let mut m = map.clone();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        map_round(&mut m, &intr, window, &mcfg, &cfg.semantic, &mut rng).unwrap();
+        m
+    };
+    let only = round(&[&kfs[1]], 0.0);
+    same_map_bits(&round(&[&kfs[0], &kfs[2], &kfs[1]], 1.0), &only);
+    // With share 0 the other members are drawn too, and the map differs.
+    assert_ne!(
+        bits(&round(&[&kfs[0], &kfs[2], &kfs[1]], 0.0).means),
+        bits(&only.means)
+    );
+}
+
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+fn same_map_bits(a: &GaussianMap, b: &GaussianMap) {
+    for (x, y) in [
+        (&a.means, &b.means),
+        (&a.log_scales, &b.log_scales),
+        (&a.quats, &b.quats),
+        (&a.opacity_logits, &b.opacity_logits),
+        (&a.colors, &b.colors),
+        (&a.semantics, &b.semantics),
+    ] {
+        assert_eq!(bits(x), bits(y));
+    }
+}
+
+/// A map seeded from a frame looking forward and one looking backward, and
+/// three keyframes: forward (t = 0, 3) and backward.
+fn two_sided_scene() -> (vcs_slam::geom::Intrinsics, GaussianMap, Vec<Keyframe>) {
+    let intr = intrinsics(48, 36);
+    let back = Pose::exp(&[0.0, 0.0, 1.0, 0.0, std::f64::consts::PI, 0.0]);
+    let poses_wc = [trajectory(0), trajectory(3), back];
+    let mut map = GaussianMap::new(ScaleKind::Isotropic, CLASSES);
+    let kfs: Vec<Keyframe> = poses_wc
+        .iter()
+        .enumerate()
+        .map(|(i, wc)| {
+            let f = frame(i, &intr, wc);
+            let pose_cw = wc.inverse();
+            if i != 1 {
+                map.seed_from_rgbd(
+                    &f.color,
+                    &f.depth,
+                    f.labels.as_ref(),
+                    &intr,
+                    &pose_cw,
+                    None,
+                    1,
+                    &SeedOptions::default(),
+                )
+                .unwrap();
+            }
+            Keyframe {
+                index: i,
+                pose_cw,
+                color: f.color,
+                depth: f.depth,
+                labels: f.labels,
+            }
+        })
+        .collect();
+    (intr, map, kfs)
 }

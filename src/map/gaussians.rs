@@ -355,6 +355,50 @@ impl GaussianMap {
         self.added_at.truncate(w);
     }
 
+    /// The Gaussians at `idx` (ascending, in range), in that order, as a new
+    /// map; [`GaussianMap::scatter`] writes them back.
+    pub fn gather(&self, idx: &[u32]) -> GaussianMap {
+        fn take(v: &[f32], idx: &[u32], per: usize) -> Vec<f32> {
+            let mut out = Vec::with_capacity(idx.len() * per);
+            for &i in idx {
+                let i = i as usize;
+                out.extend_from_slice(&v[i * per..(i + 1) * per]);
+            }
+            out
+        }
+        let (d, c) = (self.scale_kind.dim(), self.num_classes);
+        GaussianMap {
+            scale_kind: self.scale_kind,
+            num_classes: c,
+            means: take(&self.means, idx, 3),
+            log_scales: take(&self.log_scales, idx, d),
+            quats: take(&self.quats, idx, 4),
+            opacity_logits: take(&self.opacity_logits, idx, 1),
+            colors: take(&self.colors, idx, 3),
+            semantics: take(&self.semantics, idx, c),
+            added_at: idx.iter().map(|&i| self.added_at[i as usize]).collect(),
+        }
+    }
+
+    /// Writes the Gaussians of `sub` (made by [`GaussianMap::gather`] with
+    /// the same `idx`) back to their places.
+    pub fn scatter(&mut self, idx: &[u32], sub: &GaussianMap) {
+        assert_eq!(sub.len(), idx.len(), "scatter: sub-map length");
+        fn put(v: &mut [f32], idx: &[u32], src: &[f32], per: usize) {
+            for (k, &i) in idx.iter().enumerate() {
+                let i = i as usize;
+                v[i * per..(i + 1) * per].copy_from_slice(&src[k * per..(k + 1) * per]);
+            }
+        }
+        let (d, c) = (self.scale_kind.dim(), self.num_classes);
+        put(&mut self.means, idx, &sub.means, 3);
+        put(&mut self.log_scales, idx, &sub.log_scales, d);
+        put(&mut self.quats, idx, &sub.quats, 4);
+        put(&mut self.opacity_logits, idx, &sub.opacity_logits, 1);
+        put(&mut self.colors, idx, &sub.colors, 3);
+        put(&mut self.semantics, idx, &sub.semantics, c);
+    }
+
     /// Appends every Gaussian of `other` (same scale kind and class count).
     pub fn extend(&mut self, other: &GaussianMap) -> Result<()> {
         if other.scale_kind != self.scale_kind || other.num_classes != self.num_classes {

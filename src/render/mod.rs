@@ -9,6 +9,7 @@
 mod backward;
 mod bin;
 pub mod camera_file;
+mod cull;
 mod forward;
 mod grad;
 mod project;
@@ -19,6 +20,7 @@ mod window;
 
 pub use bin::TILE;
 pub use camera_file::{read_camera_json, semantic_argmax};
+pub use cull::visible_in_any;
 pub use project::{DILATION, GUARD, NEAR};
 
 use crate::geom::{Intrinsics, Pose};

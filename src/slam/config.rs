@@ -161,6 +161,15 @@ pub struct MappingConfig {
     /// sequence ends between mapping frames ([`crate::slam::System::finish`]),
     /// so content first seen in the last `every − 1` frames is in the final map.
     pub final_round: bool,
+    /// Optimise only the Gaussians some window camera may see (a
+    /// conservative frustum test). The result is bit-identical either way
+    /// (the others would take zero Adam steps); off only to compare.
+    pub window_culling: bool,
+    /// Probability in [0, 1] that a mapping iteration renders the current
+    /// frame rather than a uniformly drawn window member (0 = SplaTAM's
+    /// uniform draw). The current frame holds the content densified this
+    /// round, the least fitted part of the map.
+    pub current_share: f64,
 }
 
 impl Default for MappingConfig {
@@ -184,6 +193,8 @@ impl Default for MappingConfig {
             lr_semantics: 2.5e-3,
             adam_eps: 1e-15,
             final_round: true,
+            window_culling: true,
+            current_share: 0.0,
         }
     }
 }
@@ -538,6 +549,7 @@ impl SlamConfig {
             nonneg(k, v)?;
         }
         unit("mapping.ssim_weight", m.ssim_weight)?;
+        unit("mapping.current_share", m.current_share)?;
         pos("mapping.adam_eps", m.adam_eps)?;
         unit(
             "densify.silhouette_threshold",

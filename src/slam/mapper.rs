@@ -15,7 +15,9 @@ use crate::loss::photometric::{Reduction, l1, ssim};
 use crate::loss::semantic::{SemanticConfig, SemanticInputs, semantic_loss};
 use crate::map::GaussianMap;
 use crate::optim::{AdamSettings, MapAdam, MapLearningRates};
-use crate::render::{GradRequest, ImageGrads, RenderRequest, render, render_backward};
+use crate::render::{
+    GradRequest, ImageGrads, RenderRequest, render, render_backward, visible_in_any,
+};
 use crate::{Error, Result};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -39,6 +41,9 @@ pub struct MappingStats {
     pub last: MappingTerms,
     /// Mean total loss over the iterations.
     pub mean_total: f64,
+    /// Gaussians the round optimised: those some window camera may see
+    /// (`mapping.window_culling`), else the whole map.
+    pub active: usize,
     /// Where the time went (render, loss, backward, optimiser; the system
     /// adds densification, window selection and pruning).
     pub times: MapTimes,
@@ -141,6 +146,11 @@ pub fn mapping_loss(
 /// One mapping round of `cfg.iterations` Adam steps (fresh optimiser state)
 /// over `window`; each iteration renders `window[k]`, `k` drawn uniformly by
 /// `rng`. An empty window or map does nothing.
+///
+/// With `cfg.window_culling` the round runs on the Gaussians that some
+/// window camera may see ([`visible_in_any`]) and writes them back: the
+/// others would get zero gradients throughout, hence zero Adam steps, so
+/// the result is the same bits with less projection and optimiser work.
 pub fn map_round(
     map: &mut GaussianMap,
     intr: &Intrinsics,
@@ -149,7 +159,44 @@ pub fn map_round(
     scfg: &SemanticConfig,
     rng: &mut ChaCha8Rng,
 ) -> Result<MappingStats> {
-    let mut st = MappingStats::default();
+    if window.is_empty() || map.is_empty() || !mcfg.window_culling {
+        return map_round_on(map, intr, window, mcfg, scfg, rng);
+    }
+    let mut lap = Timer::start();
+    let mut cull = 0.0;
+    let poses: Vec<_> = window.iter().map(|k| k.pose_cw).collect();
+    let keep = visible_in_any(map, intr, &poses);
+    let idx: Vec<u32> = (0..map.len() as u32)
+        .filter(|&i| keep[i as usize])
+        .collect();
+    let mut sub = (idx.len() < map.len()).then(|| map.gather(&idx));
+    lap.lap(&mut cull);
+    let mut st = match sub.as_mut() {
+        Some(sub) => map_round_on(sub, intr, window, mcfg, scfg, rng)?,
+        None => map_round_on(map, intr, window, mcfg, scfg, rng)?,
+    };
+    let mut lap = Timer::start();
+    if let Some(sub) = &sub {
+        map.scatter(&idx, sub);
+    }
+    lap.lap(&mut cull);
+    st.times.cull = cull;
+    Ok(st)
+}
+
+/// [`map_round`] on every Gaussian of `map`.
+fn map_round_on(
+    map: &mut GaussianMap,
+    intr: &Intrinsics,
+    window: &[&Keyframe],
+    mcfg: &MappingConfig,
+    scfg: &SemanticConfig,
+    rng: &mut ChaCha8Rng,
+) -> Result<MappingStats> {
+    let mut st = MappingStats {
+        active: map.len(),
+        ..Default::default()
+    };
     if window.is_empty() || map.is_empty() {
         return Ok(st);
     }
@@ -162,8 +209,17 @@ pub fn map_round(
     let mut lap = Timer::start();
     let mut times = MapTimes::default();
     for it in 0..mcfg.iterations {
-        // u32 range: the same draw on every platform.
-        let k = rng.random_range(0..window.len() as u32) as usize;
+        // u32 ranges: the same draws on every platform. With a current-frame
+        // share, one extra draw per iteration picks the current frame (the
+        // window's last member) with that probability; without, the draws
+        // are SplaTAM's uniform ones.
+        let current = mcfg.current_share > 0.0
+            && rng.random_range(0..1u32 << 24) < (mcfg.current_share * (1u32 << 24) as f64) as u32;
+        let k = if current {
+            window.len() - 1
+        } else {
+            rng.random_range(0..window.len() as u32) as usize
+        };
         let kf = window[k];
         let (terms, grads, saved) = mapping_loss(map, intr, kf, mcfg, scfg)?;
         // The render's own timers split the call into render and loss.

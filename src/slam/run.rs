@@ -41,8 +41,9 @@ fn log_line(r: &FrameResult) -> String {
     }
     if let Some(m) = &r.mapping {
         s += &format!(
-            "  map {} it loss {:.4e} -> {:.4e}  added {} pruned {}+{}",
+            "  map {} it on {} loss {:.4e} -> {:.4e}  added {} pruned {}+{}",
             m.iterations,
+            m.active,
             m.first.total,
             m.last.total,
             r.added,

@@ -23,6 +23,9 @@ pub struct MapTimes {
     pub densify: f64,
     /// Overlap sampling and keyframe-window selection.
     pub keyframes: f64,
+    /// The window's visibility test and moving the visible Gaussians into
+    /// and out of the round's sub-map.
+    pub cull: f64,
     /// Forward renders of window frames.
     pub render: f64,
     /// Mapping loss (depth, colour, SSIM, semantics) and its image gradients.
@@ -51,6 +54,7 @@ impl MapTimes {
     pub fn total(&self) -> f64 {
         self.densify
             + self.keyframes
+            + self.cull
             + self.render
             + self.loss
             + self.backward
@@ -60,6 +64,7 @@ impl MapTimes {
     pub fn add(&mut self, o: &MapTimes) {
         self.densify += o.densify;
         self.keyframes += o.keyframes;
+        self.cull += o.cull;
         self.render += o.render;
         self.loss += o.loss;
         self.backward += o.backward;
@@ -85,6 +90,7 @@ pub fn breakdown(track: &TrackTimes, map: &MapTimes, frames: usize) -> String {
     out += &format!("mapping {:.1} ms/frame\n", 1e3 * mt / n);
     out += &row("densify", map.densify, mt);
     out += &row("keyframe window", map.keyframes, mt);
+    out += &row("window culling", map.cull, mt);
     out += &row("render", map.render, mt);
     out += &row("loss", map.loss, mt);
     out += &row("backward", map.backward, mt);
