@@ -23,7 +23,7 @@ pub const MS_SSIM_WEIGHTS: [f64; 5] = [0.0448, 0.2856, 0.3001, 0.2363, 0.1333];
 /// rounded down) must still hold one 11×11 window.
 pub const MS_SSIM_MIN_SIDE: usize = SSIM_WINDOW << 4;
 
-fn check_pair(what: &str, a: &Image, b: &Image) -> Result<()> {
+pub(crate) fn check_pair(what: &str, a: &Image, b: &Image) -> Result<()> {
     if !a.same_shape(b) {
         return Err(Error::invalid(
             what,

@@ -1,4 +1,4 @@
-//! Metrics: trajectories (ATE, RPE), images (PSNR, SSIM, MS-SSIM, depth L1),
+//! Metrics: trajectories (ATE, RPE), images (PSNR, SSIM, MS-SSIM, LPIPS, depth L1),
 //! semantics (mIoU protocols, boundary F1, depth-inconsistent mIoU, AUROC),
 //! timing, the `metrics.json` report, and the evaluation pipeline behind
 //! `vcs-slam eval`. Definitions follow SPEC §5; each module documents its own.
@@ -6,6 +6,7 @@
 pub mod auroc;
 pub mod boundary;
 pub mod image;
+pub mod lpips;
 pub mod pipeline;
 pub mod report;
 pub mod semantic;
