@@ -1,16 +1,21 @@
-//! Cost of the per-frame metrics at Replica resolution (1200×680).
+//! Cost of the per-frame metrics at Replica resolution (1200×680), and of
+//! LPIPS per image pair at 320×240 and 1200×680 on 2 threads.
 //! `cargo bench --bench eval`
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use vcs_slam::Image;
-use vcs_slam::eval::{auroc, boundary, image, semantic};
+use vcs_slam::eval::{auroc, boundary, image, lpips, semantic};
 use vcs_slam::img::LabelMap;
 
 const W: usize = 1200;
 const H: usize = 680;
 
 fn texture(seed: u32, c: usize) -> Image {
-    let mut img = Image::zeros(W, H, c);
+    texture_sized(seed, W, H, c)
+}
+
+fn texture_sized(seed: u32, w: usize, h: usize, c: usize) -> Image {
+    let mut img = Image::zeros(w, h, c);
     let mut s = seed;
     for v in img.data.iter_mut() {
         s = s.wrapping_mul(1_103_515_245).wrapping_add(12345);
@@ -51,5 +56,22 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+fn bench_lpips(c: &mut Criterion) {
+    let net = lpips::Lpips::alex().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let mut g = c.benchmark_group("lpips_2threads");
+    g.sample_size(10);
+    for (w, h) in [(320, 240), (W, H)] {
+        let (a, b) = (texture_sized(1, w, h, 3), texture_sized(2, w, h, 3));
+        g.bench_function(format!("{w}x{h}"), |z| {
+            pool.install(|| z.iter(|| net.distance(&a, &b).unwrap()))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench, bench_lpips);
 criterion_main!(benches);

@@ -275,3 +275,85 @@ fn bad_weight_files_are_errors_naming_the_file() {
     assert_eq!(net.distance(&a, &b).unwrap(), lpips(&a, &b).unwrap());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Two-eval-frame in-memory dataset (frames 0 and 4 of 5), 48×40, with the
+/// fixture pattern as colour; its renders are the noisy variant.
+struct PatternDataset;
+
+const PW: usize = 48;
+const PH: usize = 40;
+
+impl vcs_slam::data::Dataset for PatternDataset {
+    fn name(&self) -> String {
+        "pattern".into()
+    }
+    fn len(&self) -> usize {
+        5
+    }
+    fn intrinsics(&self) -> vcs_slam::Intrinsics {
+        vcs_slam::Intrinsics::new(40.0, 40.0, 23.5, 19.5, PW, PH).unwrap()
+    }
+    fn num_classes(&self) -> Option<usize> {
+        None
+    }
+    fn frame(&self, i: usize) -> vcs_slam::Result<vcs_slam::data::Frame> {
+        Ok(vcs_slam::data::Frame {
+            index: i,
+            timestamp: 0.1 * i as f64,
+            color: pattern(PW, PH, i as i64).to_image(),
+            depth: Image::filled(PW, PH, 1, 2.0),
+            labels: None,
+            eval_labels: None,
+            gt_pose_wc: Some(vcs_slam::Pose::IDENTITY),
+        })
+    }
+}
+
+#[test]
+fn pipeline_reports_lpips_per_frame_and_mean_and_can_turn_it_off() {
+    use vcs_slam::eval::{EvalOptions, RenderPaths, evaluate};
+    use vcs_slam::geom::tum::Stamped;
+    let dir = std::env::temp_dir().join(format!("vcs_lpips_pipe_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ds = PatternDataset;
+    let mut want = vec![];
+    for t in [0, 4] {
+        let gt = pattern(PW, PH, t as i64);
+        let render = apply(&gt, &format!("noise:20:{t}"));
+        let p = RenderPaths::new(&dir, t);
+        vcs_slam::io::write_color_png(&p.color, &render.to_image()).unwrap();
+        vcs_slam::io::write_exr(&p.depth, &Image::filled(PW, PH, 1, 2.0), 0).unwrap();
+        let back = vcs_slam::io::read_color(&p.color).unwrap();
+        want.push(lpips(&back, &gt.to_image()).unwrap());
+    }
+    let est: Vec<Stamped> = (0..5)
+        .map(|i| Stamped {
+            timestamp: 0.1 * i as f64,
+            pose: vcs_slam::Pose::IDENTITY,
+        })
+        .collect();
+    let on = evaluate(&ds, &est, "est", Some(&dir), &EvalOptions::default()).unwrap();
+    let r = on.rendering.as_ref().unwrap();
+    let per: Vec<Option<f64>> = r.per_frame.iter().map(|f| f.lpips).collect();
+    assert_eq!(per, vec![Some(want[0]), Some(want[1])]);
+    assert_eq!(r.lpips, Some((want[0] + want[1]) / 2.0));
+    assert!(want.iter().all(|&v| v > 0.001), "{want:?}");
+    let row = format!("{:.4}", r.lpips.unwrap());
+    assert!(
+        on.table()
+            .lines()
+            .any(|l| l.starts_with("LPIPS") && l.ends_with(&row))
+    );
+    let off = EvalOptions {
+        lpips: false,
+        ..Default::default()
+    };
+    let m = evaluate(&ds, &est, "est", Some(&dir), &off).unwrap();
+    let r = m.rendering.as_ref().unwrap();
+    assert_eq!(r.lpips, None);
+    assert!(r.per_frame.iter().all(|f| f.lpips.is_none()));
+    assert!(m.table().contains("n/a (off"));
+    // Everything else is unchanged by the switch.
+    assert_eq!(r.psnr, on.rendering.as_ref().unwrap().psnr);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -30,6 +30,9 @@ pub struct Args {
     /// Depth-inconsistent mIoU threshold on |rendered - sensor| in metres.
     #[arg(long, default_value_t = 0.05)]
     depth_threshold: f64,
+    /// Skip LPIPS (the slowest image metric).
+    #[arg(long)]
+    no_lpips: bool,
 }
 
 pub fn main(args: Args) -> anyhow::Result<()> {
@@ -40,6 +43,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         max_dt_s: args.max_dt,
         boundary_tolerance_px: args.boundary_tol,
         depth_threshold_m: args.depth_threshold,
+        lpips: !args.no_lpips,
     };
     let name = args.traj.display().to_string();
     let metrics = eval::evaluate(ds.as_ref(), &est, &name, args.renders.as_deref(), &opts)?;

@@ -10,6 +10,7 @@
 use super::auroc::{AurocAccumulator, error_detection_auroc};
 use super::boundary::{BoundaryF1Accumulator, DEFAULT_TOLERANCE_PX, frame_boundary_f1};
 use super::image::{MS_SSIM_MIN_SIDE, depth_l1, ms_ssim, psnr, psnr_splatam_compat, ssim};
+use super::lpips::{LPIPS_MIN_SIDE, Lpips};
 use super::report::{
     FrameImageMetrics, Metrics, RenderMetrics, SemanticMetrics, TrajectoryMetrics,
 };
@@ -32,6 +33,9 @@ pub struct EvalOptions {
     pub boundary_tolerance_px: f64,
     /// Depth-inconsistent threshold on `|rendered − sensor|`, metres (default 0.05).
     pub depth_threshold_m: f64,
+    /// Compute LPIPS for the rendered colour images (default true; the
+    /// slowest image metric, costs in docs/benchmarks.md).
+    pub lpips: bool,
 }
 
 impl EvalOptions {
@@ -56,6 +60,7 @@ impl Default for EvalOptions {
             max_dt_s: 0.02,
             boundary_tolerance_px: DEFAULT_TOLERANCE_PX,
             depth_threshold_m: 0.05,
+            lpips: true,
         }
     }
 }
@@ -126,6 +131,7 @@ fn eval_frame(
     i: usize,
     renders: Option<&Path>,
     use_uncert: bool,
+    net: Option<&Lpips>,
     opts: &EvalOptions,
 ) -> Result<FrameResult> {
     let f = ds.frame(i)?;
@@ -146,12 +152,17 @@ fn eval_frame(
     } else {
         None
     };
+    let lp = match net {
+        Some(net) if w.min(h) >= LPIPS_MIN_SIDE => Some(net.distance(&color, &f.color)?),
+        _ => None,
+    };
     out.image = Some(FrameImageMetrics {
         frame: i,
         psnr: psnr(&color, &f.color)?,
         psnr_splatam_compat: psnr_splatam_compat(&color, &f.color, &f.depth)?,
         ssim: ssim(&color, &f.color)?,
         ms_ssim: ms,
+        lpips: lp,
         depth_l1_cm: depth_l1(&depth, &f.depth)?.cm,
     });
     if let Some(gt) = f.eval_labels.as_ref().or(f.labels.as_ref()) {
@@ -219,9 +230,14 @@ pub fn evaluate(
         }
     }
     let use_uncert = renders.is_some_and(|d| RenderPaths::new(d, 0).uncert.exists());
+    let net = if opts.lpips && renders.is_some() {
+        Some(Lpips::alex()?)
+    } else {
+        None
+    };
     let frames: Vec<FrameResult> = (0..n)
         .into_par_iter()
-        .map(|i| eval_frame(ds, i, renders, use_uncert, opts))
+        .map(|i| eval_frame(ds, i, renders, use_uncert, net, opts))
         .collect::<Result<_>>()?;
 
     let mut metrics = Metrics {
@@ -262,12 +278,14 @@ pub fn evaluate(
         let k = per_frame.len() as f64;
         let mean = |g: fn(&FrameImageMetrics) -> f64| per_frame.iter().map(g).sum::<f64>() / k;
         let ms: Option<Vec<f64>> = per_frame.iter().map(|f| f.ms_ssim).collect();
+        let lp: Option<Vec<f64>> = per_frame.iter().map(|f| f.lpips).collect();
         metrics.rendering = Some(RenderMetrics {
             eval_frames: per_frame.len(),
             psnr: mean(|f| f.psnr),
             psnr_splatam_compat: mean(|f| f.psnr_splatam_compat),
             ssim: mean(|f| f.ssim),
             ms_ssim: ms.map(|v| v.iter().sum::<f64>() / k),
+            lpips: lp.map(|v| v.iter().sum::<f64>() / k),
             depth_l1_cm: mean(|f| f.depth_l1_cm),
             per_frame,
         });

@@ -46,6 +46,9 @@ pub struct FrameImageMetrics {
     pub psnr_splatam_compat: f64,
     pub ssim: f64,
     pub ms_ssim: Option<f64>,
+    /// LPIPS (AlexNet, v0.1); `None` when switched off or the image is
+    /// smaller than `lpips::LPIPS_MIN_SIDE` on a side.
+    pub lpips: Option<f64>,
     pub depth_l1_cm: f64,
 }
 
@@ -62,6 +65,10 @@ pub struct RenderMetrics {
     /// MS-SSIM (SplaTAM's "SSIM"); `None` when the images are smaller than
     /// `image::MS_SSIM_MIN_SIDE` on a side.
     pub ms_ssim: Option<f64>,
+    /// LPIPS (AlexNet, v0.1; lower = more similar); `None` when switched off
+    /// (`eval.lpips = false`, `--no-lpips`) or the images are smaller than
+    /// `lpips::LPIPS_MIN_SIDE` on a side.
+    pub lpips: Option<f64>,
     /// cm, over valid sensor depth.
     pub depth_l1_cm: f64,
     pub per_frame: Vec<FrameImageMetrics>,
@@ -163,6 +170,11 @@ impl Metrics {
                 "MS-SSIM",
                 r.ms_ssim
                     .map_or("n/a (image too small)".into(), |v| num(v, 4)),
+            );
+            row(
+                "LPIPS (AlexNet)",
+                r.lpips
+                    .map_or("n/a (off or image too small)".into(), |v| num(v, 4)),
             );
             row("Depth L1 [cm]", num(r.depth_l1_cm, 3));
         }

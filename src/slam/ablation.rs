@@ -1,5 +1,5 @@
 //! The paper's two tables from a set of runs: the ablation table (depth L1,
-//! ATE, PSNR, mIoU per method) and the mechanism table (depth-inconsistent
+//! ATE, PSNR, LPIPS, mIoU per method) and the mechanism table (depth-inconsistent
 //! mIoU, boundary F1, error-detection AUROC; baseline vs full), plus the
 //! speed of each method, as Markdown. Values are means over scenes.
 
@@ -13,6 +13,8 @@ pub struct RunNumbers {
     pub depth_l1_cm: f64,
     pub ate_cm: f64,
     pub psnr_db: f64,
+    /// LPIPS (AlexNet, v0.1); NaN when it was switched off.
+    pub lpips: f64,
     /// `visible-subset` mIoU, %.
     pub miou: f64,
     /// `visible-subset` mIoU on depth-inconsistent pixels, %.
@@ -36,6 +38,7 @@ impl RunNumbers {
             depth_l1_cm: r.map_or(nan, |r| r.depth_l1_cm),
             ate_cm: m.trajectory.as_ref().map_or(nan, |t| t.ate.cm.rmse),
             psnr_db: r.map_or(nan, |r| r.psnr),
+            lpips: r.and_then(|r| r.lpips).unwrap_or(nan),
             miou: s.map_or(nan, |s| 100.0 * s.miou.get(vs)),
             miou_inconsistent: s.map_or(nan, |s| 100.0 * s.depth_inconsistent_miou.get(vs)),
             boundary_f1: s.map_or(nan, |s| s.boundary_f1.f1),
@@ -56,6 +59,7 @@ impl RunNumbers {
             depth_l1_cm: m(|r| r.depth_l1_cm),
             ate_cm: m(|r| r.ate_cm),
             psnr_db: m(|r| r.psnr_db),
+            lpips: m(|r| r.lpips),
             miou: m(|r| r.miou),
             miou_inconsistent: m(|r| r.miou_inconsistent),
             boundary_f1: m(|r| r.boundary_f1),
@@ -96,7 +100,7 @@ fn label(p: Preset) -> &'static str {
 /// The ablation table: one row per method present in `rows` (table order).
 pub fn ablation_table(rows: &[(Preset, RunNumbers)]) -> String {
     let mut s = String::from(
-        "| Settings | Depth L1 [cm] ↓ | ATE RMSE [cm] ↓ | PSNR [dB] ↑ | mIoU [%] ↑ |\n|---|---:|---:|---:|---:|\n",
+        "| Settings | Depth L1 [cm] ↓ | ATE RMSE [cm] ↓ | PSNR [dB] ↑ | LPIPS ↓ | mIoU [%] ↑ |\n|---|---:|---:|---:|---:|---:|\n",
     );
     for p in [
         Preset::NoVcsu,
@@ -108,11 +112,12 @@ pub fn ablation_table(rows: &[(Preset, RunNumbers)]) -> String {
         if let Some((_, r)) = rows.iter().find(|(q, _)| *q == p) {
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} |",
                 label(p),
                 f(r.depth_l1_cm, 3),
                 f(r.ate_cm, 3),
                 f(r.psnr_db, 2),
+                f(r.lpips, 4),
                 f(r.miou, 2)
             );
         }
@@ -179,6 +184,7 @@ mod tests {
             depth_l1_cm: x,
             ate_cm: x,
             psnr_db: 30.0 + x,
+            lpips: 0.1 + x / 100.0,
             miou: 90.0 + x,
             miou_inconsistent: 80.0 + x,
             boundary_f1: 0.5 + x / 10.0,
@@ -190,7 +196,7 @@ mod tests {
         let rows = vec![(Preset::Full, r(1.0)), (Preset::Baseline, r(0.0))];
         let a = ablation_table(&rows);
         assert!(
-            a.contains("| With all modules (full) | 1.000 | 1.000 | 31.00 | 91.00 |"),
+            a.contains("| With all modules (full) | 1.000 | 1.000 | 31.00 | 0.1100 | 91.00 |"),
             "{a}"
         );
         assert!(!a.contains("without VCSU"));

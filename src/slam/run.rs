@@ -153,6 +153,7 @@ pub fn run(
     let opts = EvalOptions {
         depth_threshold_m: cfg.eval.depth_threshold,
         boundary_tolerance_px: cfg.eval.boundary_tolerance,
+        lpips: cfg.eval.lpips,
         ..Default::default()
     };
     let mut metrics = evaluate(ds.as_ref(), &est, "traj_est.txt", renders.as_deref(), &opts)?;
