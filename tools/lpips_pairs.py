@@ -75,6 +75,10 @@ def read_png(path):
     return np.ascontiguousarray(a.transpose(2, 0, 1))
 
 
+# render_room0_000009.png: the colour render of eval frame 9 written by
+# `vcs-slam run --frames 10` (default config, commit b73c208); its GT,
+# gt_room0_000009.png, is frame 9 of the default scene (`data/room0/results/
+# frame000009.png` from configs/synth/room0.toml).
 PAIRS = [
     ("identical_320x240", {"pattern": [320, 240, 0]}, "same"),
     ("noise8_320x240", {"pattern": [320, 240, 0]}, "noise:8:1"),
