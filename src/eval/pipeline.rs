@@ -34,7 +34,7 @@ pub struct EvalOptions {
     /// Depth-inconsistent threshold on `|rendered − sensor|`, metres (default 0.05).
     pub depth_threshold_m: f64,
     /// Compute LPIPS for the rendered colour images (default true; the
-    /// slowest image metric, costs in docs/benchmarks.md).
+    /// slowest image metric, costs in docs/BENCHMARKS.md).
     pub lpips: bool,
 }
 

@@ -257,7 +257,7 @@ pub struct EvalConfig {
     /// Boundary F1 tolerance, pixels.
     pub boundary_tolerance: f64,
     /// Compute LPIPS of the rendered colour images (the slowest image
-    /// metric; off for speed, costs in docs/benchmarks.md).
+    /// metric; off for speed, costs in docs/BENCHMARKS.md).
     pub lpips: bool,
 }
 
