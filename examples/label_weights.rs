@@ -18,8 +18,8 @@
 
 use anyhow::{Context, bail};
 use vcs_slam::eval::auroc::auroc;
+use vcs_slam::img::{ArgmaxRule, argmax_labels};
 use vcs_slam::loss::semantic::{SemanticInputs, semantic_loss};
-use vcs_slam::slam::export::argmax_labels;
 use vcs_slam::slam::run::ensure_dataset;
 use vcs_slam::slam::{SlamConfig, System};
 
@@ -142,7 +142,7 @@ fn main() -> anyhow::Result<()> {
         };
         let maps = rho_maps(depth, depth2)?;
         let rho_norm = rho_maps(&depth_n, &depth2_n)?.rho;
-        let pred = argmax_labels(logits);
+        let pred = argmax_labels(logits, ArgmaxRule::Labelled)?;
         let near = near_depth_edge(&f.depth);
         let mut fr = Split::default();
         let (mut map_bad, mut map_copy) = (0usize, 0usize);

@@ -32,6 +32,9 @@ pub enum Error {
     /// An in-memory value is invalid (NaN/Inf, wrong length, size mismatch, ...).
     #[error("invalid {what}: {msg}")]
     Invalid { what: String, msg: String },
+    /// An invariant of the library itself failed: a bug, not bad input.
+    #[error("internal error (a bug in vcs-slam, please report it): {msg}")]
+    Internal { msg: String },
 }
 
 impl Error {
@@ -62,6 +65,22 @@ impl Error {
         Error::Config {
             key: key.into(),
             msg: msg.into(),
+        }
+    }
+    /// Shorthand for [`Error::Internal`].
+    pub fn internal(msg: impl Into<String>) -> Self {
+        Error::Internal { msg: msg.into() }
+    }
+    /// This error with a [`Error::Config`] key placed under `section`
+    /// (`gamma` → `semantic.gamma`), for a sub-config validated on its own;
+    /// other errors are returned unchanged.
+    pub fn in_section(self, section: &str) -> Self {
+        match self {
+            Error::Config { key, msg } => Error::Config {
+                key: format!("{section}.{key}"),
+                msg,
+            },
+            e => e,
         }
     }
     /// Shorthand for [`Error::Invalid`].

@@ -1,7 +1,7 @@
 //! A minimal planar `f32` image used for every rendered and observed image.
 //!
 //! Layout is channel-major ("planar"): `data[c * width * height + y * width + x]`.
-//! Pixel (x, y) has its centre at integer coordinates (see SPEC §1).
+//! Pixel (x, y) has its centre at integer coordinates (see docs/CONVENTIONS.md §1).
 
 use crate::{Error, Result};
 
@@ -250,6 +250,101 @@ impl LabelMap {
     /// Largest id present (0 for an empty or all-unlabelled map).
     pub fn max_id(&self) -> u16 {
         self.data.iter().copied().max().unwrap_or(0)
+    }
+}
+
+/// Which classes [`argmax_labels`] may give a pixel.
+#[derive(Clone, Copy, Debug)]
+pub enum ArgmaxRule<'a> {
+    /// Any of the channels `1..C`: channel 0 ("unlabelled") is never
+    /// predicted. What a run exports (`sem_*.png`) and `vcs-slam render`
+    /// writes.
+    Labelled,
+    /// The channels `1..C` of the classes present in the frame's GT
+    /// (SGS-SLAM's visible-subset rule, docs/CONVENTIONS.md §5). Pixels
+    /// whose GT is unlabelled, and frames whose GT has no class below C,
+    /// fall back to [`ArgmaxRule::Labelled`].
+    PresentIn(&'a LabelMap),
+}
+
+/// Per-pixel argmax of the semantic logits `logits` (C ≥ 2 channels) under
+/// `rule`; ties go to the lowest class id. Errors on fewer than 2 channels,
+/// a non-finite logit, or a GT of another size.
+pub fn argmax_labels(logits: &Image, rule: ArgmaxRule) -> Result<LabelMap> {
+    let (w, h, c) = (logits.width, logits.height, logits.channels);
+    if c < 2 {
+        return Err(Error::invalid(
+            "semantic logits",
+            "need at least 2 channels",
+        ));
+    }
+    logits.check_finite("semantic logits")?;
+    let all: Vec<usize> = (1..c).collect();
+    // Per pixel, the candidate classes: `all`, or those present in the GT.
+    let (gt, allowed) = match rule {
+        ArgmaxRule::Labelled => (None, Vec::new()),
+        ArgmaxRule::PresentIn(gt) => {
+            if gt.width != w || gt.height != h {
+                return Err(Error::invalid(
+                    "semantic logits",
+                    format!("logits are {w}x{h}, GT labels {}x{}", gt.width, gt.height),
+                ));
+            }
+            let mut present = vec![false; c];
+            for &g in &gt.data {
+                if g != 0 && (g as usize) < c {
+                    present[g as usize] = true;
+                }
+            }
+            (Some(gt), (1..c).filter(|&k| present[k]).collect())
+        }
+    };
+    let n = logits.plane_len();
+    let data = (0..n)
+        .map(|i| {
+            let restricted = gt.is_some_and(|g| g.data[i] != 0) && !allowed.is_empty();
+            let set = if restricted { &allowed } else { &all };
+            let mut best = set[0];
+            for &k in &set[1..] {
+                if logits.data[k * n + i] > logits.data[best * n + i] {
+                    best = k;
+                }
+            }
+            best as u16
+        })
+        .collect();
+    LabelMap::from_vec(w, h, data)
+}
+
+#[cfg(test)]
+mod argmax_tests {
+    use super::*;
+
+    /// Channel 0 is never chosen, ties go low, and the restricted rule
+    /// keeps to the GT's classes except at unlabelled GT pixels.
+    #[test]
+    fn argmax_rules_skip_channel_zero_and_restrict_to_gt() {
+        // 3 pixels, 4 channels (planar).
+        let l = Image::from_vec(
+            3,
+            1,
+            4,
+            vec![9.0, 9.0, 9.0, 1.0, 0.5, 0.0, 1.0, 2.0, -1.0, 0.0, 0.0, 3.0],
+        )
+        .unwrap();
+        let all = argmax_labels(&l, ArgmaxRule::Labelled).unwrap();
+        assert_eq!(all.data, vec![1, 2, 3]);
+        let gt = LabelMap::from_vec(3, 1, vec![1, 2, 0]).unwrap();
+        let vis = argmax_labels(&l, ArgmaxRule::PresentIn(&gt)).unwrap();
+        // Pixel 1 may only take classes 1 or 2; pixel 2 (unlabelled) any.
+        assert_eq!(vis.data, vec![1, 2, 3]);
+        let gt2 = LabelMap::from_vec(3, 1, vec![2, 1, 1]).unwrap();
+        let vis2 = argmax_labels(&l, ArgmaxRule::PresentIn(&gt2)).unwrap();
+        assert_eq!(vis2.data, vec![1, 2, 1]);
+        let one = Image::zeros(3, 1, 1);
+        assert!(argmax_labels(&one, ArgmaxRule::Labelled).is_err());
+        let wrong = LabelMap::zeros(2, 1);
+        assert!(argmax_labels(&l, ArgmaxRule::PresentIn(&wrong)).is_err());
     }
 }
 

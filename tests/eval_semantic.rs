@@ -4,10 +4,8 @@
 use vcs_slam::Image;
 use vcs_slam::eval::auroc::{AurocAccumulator, auroc, error_detection_auroc};
 use vcs_slam::eval::boundary::{BoundaryF1Accumulator, boundary_map, frame_boundary_f1};
-use vcs_slam::eval::semantic::{
-    Confusion, MiouAccumulator, MiouProtocol, argmax_restricted, depth_inconsistent_mask,
-};
-use vcs_slam::img::LabelMap;
+use vcs_slam::eval::semantic::{Confusion, MiouAccumulator, MiouProtocol, depth_inconsistent_mask};
+use vcs_slam::img::{ArgmaxRule, LabelMap, argmax_labels};
 
 fn lm(w: usize, h: usize, v: &[u16]) -> LabelMap {
     LabelMap::from_vec(w, h, v.to_vec()).unwrap()
@@ -95,7 +93,11 @@ fn restricted_argmax_only_takes_gt_classes() {
     let (w, h) = (2, 1);
     let logits = Image::from_vec(w, h, 4, vec![9.0, 9.0, 0.0, 3.0, 1.0, 2.0, 5.0, 0.0]).unwrap();
     let gt = lm(w, h, &[1, 2]);
-    assert_eq!(argmax_restricted(&logits, &gt).unwrap().data, vec![2, 1]);
+    let rule = ArgmaxRule::PresentIn(&gt);
+    assert_eq!(argmax_labels(&logits, rule).unwrap().data, vec![2, 1]);
+    // Unrestricted, pixel 0 takes class 3.
+    let all = argmax_labels(&logits, ArgmaxRule::Labelled).unwrap();
+    assert_eq!(all.data, vec![3, 1]);
 }
 
 #[test]

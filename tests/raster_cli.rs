@@ -2,9 +2,9 @@
 
 use std::path::PathBuf;
 use std::process::Command;
+use vcs_slam::geom::read_camera_json;
 use vcs_slam::map::ply::write_ply;
 use vcs_slam::map::{GaussianMap, ScaleKind};
-use vcs_slam::render::read_camera_json;
 
 fn dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("vcs_cli_{}_{name}", std::process::id()));

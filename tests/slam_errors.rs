@@ -33,6 +33,20 @@ fn bad_configs() {
     assert!(e.contains("/nonexistent/c.toml"), "{e}");
     let e = err_of(SlamConfig::resolve(None, None, &["semantic.beta=2".into()]));
     assert!(e.contains("semantic.beta"), "{e}");
+    // Every semantic key is checked by `SemanticConfig::validate`, named
+    // under its section; the dataset keys by `DatasetConfig::validate`.
+    for (set, key) in [
+        ("semantic.edge_eps=0", "semantic.edge_eps"),
+        ("semantic.sigma_vis=-1", "semantic.sigma_vis"),
+        ("dataset.stride=0", "dataset.stride"),
+        (
+            "dataset.intrinsics={fx=0.0,fy=1.0,cx=0.0,cy=0.0}",
+            "dataset.intrinsics.fx",
+        ),
+    ] {
+        let e = err_of(SlamConfig::resolve(None, None, &[set.into()]));
+        assert!(e.contains(&format!("config key `{key}`")), "{set}: {e}");
+    }
     let e = err_of(SlamConfig::resolve(
         None,
         None,

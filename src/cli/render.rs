@@ -1,9 +1,11 @@
 //! `vcs-slam render`: render a PLY map from a camera file.
 
 use std::path::PathBuf;
+use vcs_slam::geom::read_camera_json;
 use vcs_slam::img::Image;
+use vcs_slam::img::{ArgmaxRule, argmax_labels};
 use vcs_slam::map::ply::read_ply;
-use vcs_slam::render::{RenderRequest, read_camera_json, render, semantic_argmax};
+use vcs_slam::render::{RenderRequest, render};
 
 /// Arguments of `vcs-slam render`.
 #[derive(clap::Args)]
@@ -42,10 +44,15 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     let s = out.silhouette.as_ref().expect("requested");
     let grey = Image::from_vec(s.width, s.height, 3, s.data.repeat(3))?;
     vcs_slam::io::write_color_png(&args.out.join("silhouette.png"), &grey)?;
-    if let Some(sem) = &out.semantics {
-        vcs_slam::io::write_palette_png(&args.out.join("semantic.png"), &semantic_argmax(sem))?;
+    // The labels a run's `sem_*.png` would show for the same logits.
+    if let Some(sem) = out.semantics.as_ref().filter(|s| s.channels >= 2) {
+        let labels = argmax_labels(sem, ArgmaxRule::Labelled)?;
+        vcs_slam::io::write_palette_png(&args.out.join("semantic.png"), &labels)?;
     } else {
-        println!("map has no semantic channels (C = 0): semantic.png not written");
+        println!(
+            "map has {} semantic channels (needs at least 2): semantic.png not written",
+            map.num_classes
+        );
     }
     println!(
         "rendered {} Gaussians ({} visible) at {}x{} in {:.1} ms -> {}",

@@ -146,8 +146,9 @@ impl DatasetConfig {
         }
     }
 
-    /// Checks the keys that do not depend on the files.
-    fn validate(&self) -> Result<()> {
+    /// Checks the keys that do not depend on the files (the one home of
+    /// every `dataset.*` range check); errors name the key.
+    pub fn validate(&self) -> Result<()> {
         if let Some(s) = self.depth_scale {
             if !s.is_finite() || s <= 0.0 {
                 return Err(Error::config(

@@ -4,10 +4,11 @@
 //! dropped everywhere. A predicted id 0 is never a class of its own: it is a
 //! wrong prediction for the GT class at that pixel.
 //!
-//! Protocols (SPEC §5):
+//! Protocols (docs/CONVENTIONS.md §5):
 //! - `visible-subset` (SGS-SLAM): IoU per class present in the frame's GT,
 //!   mean per frame, mean over frames. SGS-SLAM lets each pixel take only a
-//!   class present in that frame's GT; with logits use [`argmax_restricted`]
+//!   class present in that frame's GT; with logits use
+//!   [`crate::img::argmax_labels`] with [`crate::img::ArgmaxRule::PresentIn`]
 //!   to produce such a prediction. Given an unrestricted argmax, a predicted
 //!   class absent from GT counts as a miss of the GT class but adds no class.
 //! - `per-frame` (Hier-SLAM): IoU per class present in the frame's GT or
@@ -271,56 +272,6 @@ pub fn depth_inconsistent_mask(
         .zip(sensor.plane(0))
         .map(|(&r, &s)| s > 0.0 && (r as f64 - s as f64).abs() > threshold_m)
         .collect())
-}
-
-/// Argmax over the semantic logit channels `1..C` that are present in the
-/// frame's GT (SGS-SLAM's visible-subset rule); ties go to the lowest id.
-/// Pixels whose GT is unlabelled, or frames whose GT has no class below C,
-/// take the argmax over all channels `1..C`. `logits` has C channels.
-pub fn argmax_restricted(logits: &Image, gt: &LabelMap) -> Result<LabelMap> {
-    if logits.width != gt.width || logits.height != gt.height {
-        return Err(Error::invalid(
-            "semantic logits",
-            format!(
-                "logits are {}x{}, GT labels {}x{}",
-                logits.width, logits.height, gt.width, gt.height
-            ),
-        ));
-    }
-    if logits.channels < 2 {
-        return Err(Error::invalid(
-            "semantic logits",
-            "need at least 2 channels",
-        ));
-    }
-    logits.check_finite("semantic logits")?;
-    let c = logits.channels;
-    let mut present = vec![false; c];
-    for &g in &gt.data {
-        if g != 0 && (g as usize) < c {
-            present[g as usize] = true;
-        }
-    }
-    let allowed: Vec<usize> = (1..c).filter(|&k| present[k]).collect();
-    let all: Vec<usize> = (1..c).collect();
-    let n = logits.plane_len();
-    let data = (0..n)
-        .map(|i| {
-            let set = if gt.data[i] == 0 || allowed.is_empty() {
-                &all
-            } else {
-                &allowed
-            };
-            let mut best = set[0];
-            for &k in &set[1..] {
-                if logits.data[k * n + i] > logits.data[best * n + i] {
-                    best = k;
-                }
-            }
-            best as u16
-        })
-        .collect();
-    LabelMap::from_vec(gt.width, gt.height, data)
 }
 
 #[cfg(test)]

@@ -1,5 +1,5 @@
 //! VCSU visibility mask, CAUW confidence and the reliability `ρ = M_vis·C`
-//! (paper §III-C.1, §III-C.3, SPEC §4), with their derivatives wrt the
+//! (paper §III-C.1, §III-C.3, docs/CONVENTIONS.md §4), with their derivatives wrt the
 //! rendered depth `D` and depth² `D2`.
 //!
 //! Per-pixel arithmetic is f64 (the variance `D2 − D²` cancels badly in
@@ -101,9 +101,27 @@ pub(crate) fn reliability(
 }
 
 /// CAUW confidence map `C = 1/(1 + γ·max(D2 − D², 1e-8))` of a rendered
-/// depth (m) and depth² (m²), whatever the objective's switches; the
-/// error-detection AUROC scores pixels by the uncertainty `1 − C`.
+/// depth (m) and depth² (m²), whatever the objective's switches (the value
+/// the objective weights with when CAUW is on).
 pub fn depth_confidence(depth: &Image, depth2: &Image, gamma: f32) -> Result<Image> {
+    per_pixel_confidence(depth, depth2, gamma, |c| c)
+}
+
+/// CAUW uncertainty map `1 − C` (see [`depth_confidence`]), formed in f64
+/// before rounding: the score the error-detection AUROC ranks pixels by, and
+/// what a run exports as `uncert_*.exr` for every method (so a baseline is
+/// scored by the same rule on its own map).
+pub fn depth_uncertainty(depth: &Image, depth2: &Image, gamma: f32) -> Result<Image> {
+    per_pixel_confidence(depth, depth2, gamma, |c| 1.0 - c)
+}
+
+/// `f(C)` per pixel, in f64, stored as f32; checks shapes, finiteness and γ.
+fn per_pixel_confidence(
+    depth: &Image,
+    depth2: &Image,
+    gamma: f32,
+    f: impl Fn(f64) -> f64,
+) -> Result<Image> {
     depth.check_shape("rendered depth", depth.width, depth.height, 1)?;
     depth2.check_shape("rendered depth² (vs depth)", depth.width, depth.height, 1)?;
     depth.check_finite("rendered depth")?;
@@ -118,7 +136,34 @@ pub fn depth_confidence(depth: &Image, depth2: &Image, gamma: f32) -> Result<Ima
         .data
         .iter()
         .zip(&depth2.data)
-        .map(|(&d, &d2)| confidence(d as f64, d2 as f64, gamma as f64).0 as f32)
+        .map(|(&d, &d2)| f(confidence(d as f64, d2 as f64, gamma as f64).0) as f32)
         .collect();
     Image::from_vec(depth.width, depth.height, 1, data)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The uncertainty is `1 − C` formed in f64: at a tiny variance, where
+    /// an f32 `D2 − D²` would cancel to 0 (or below), it still resolves it.
+    #[test]
+    fn uncertainty_is_one_minus_confidence_in_f64() {
+        let d = Image::filled(1, 1, 1, 2.0);
+        let u = depth_uncertainty(&d, &Image::filled(1, 1, 1, 4.01), 100.0).unwrap();
+        assert!((u.data[0] - 0.5).abs() < 1e-3, "{}", u.data[0]);
+        let c = depth_confidence(&d, &Image::filled(1, 1, 1, 4.01), 100.0).unwrap();
+        assert!((u.data[0] + c.data[0] - 1.0).abs() < 1e-6);
+        // At D = 1000.1 m, D² needs 48 mantissa bits: an f32 `D2 − D·D`
+        // rounds D² to a multiple of 1/16, f64 holds it exactly.
+        let (d, d2) = (1000.1f32, 1000.1f32 * 1000.1 + 0.0625);
+        let v = d2 as f64 - (d as f64) * (d as f64);
+        let want = (1.0 - 1.0 / (1.0 + 100.0 * v)) as f32;
+        let one = |x: f32| Image::filled(1, 1, 1, x);
+        let u = depth_uncertainty(&one(d), &one(d2), 100.0).unwrap();
+        assert_eq!(u.data[0].to_bits(), want.to_bits());
+        let d = one(2.0);
+        assert!(depth_uncertainty(&d, &Image::filled(2, 1, 1, 4.0), 1.0).is_err());
+        assert!(depth_uncertainty(&d, &d, f32::NAN).is_err());
+    }
 }

@@ -8,7 +8,6 @@
 
 mod backward;
 mod bin;
-pub mod camera_file;
 mod forward;
 mod grad;
 mod project;
@@ -18,7 +17,6 @@ mod simd;
 mod window;
 
 pub use bin::TILE;
-pub use camera_file::{read_camera_json, semantic_argmax};
 pub use project::{DILATION, GUARD, NEAR};
 
 use crate::geom::{Intrinsics, Pose};

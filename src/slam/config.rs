@@ -488,14 +488,13 @@ impl SlamConfig {
                 Err(Error::config(key, "must be at least 1"))
             }
         }
-        let (t, m, d, p, s) = (
-            &self.tracking,
-            &self.mapping,
-            &self.densify,
-            &self.prune,
-            &self.semantic,
-        );
-        atleast1("dataset.stride", self.dataset.stride)?;
+        let (t, m, d, p) = (&self.tracking, &self.mapping, &self.densify, &self.prune);
+        // The dataset and semantic keys are checked where those configs
+        // are defined (one home per key).
+        self.dataset.validate()?;
+        self.semantic
+            .validate()
+            .map_err(|e| e.in_section("semantic"))?;
         atleast1("map.stride", self.map.stride)?;
         for (k, v) in [
             ("map.label_logit", self.map.label_logit),
@@ -547,17 +546,8 @@ impl SlamConfig {
         unit("prune.min_opacity", p.min_opacity as f64)?;
         pos("prune.max_scale_fraction", p.max_scale_fraction as f64)?;
         pos("prune.scene_radius_divisor", p.scene_radius_divisor as f64)?;
-        pos("semantic.sigma_vis", s.sigma_vis as f64)?;
-        unit("semantic.beta", s.beta as f64)?;
-        nonneg("semantic.gamma", s.gamma as f64)?;
-        nonneg("semantic.lambda_edge", s.lambda_edge as f64)?;
-        nonneg("semantic.tau_d", s.tau_d as f64)?;
         nonneg("eval.depth_threshold", self.eval.depth_threshold)?;
         nonneg("eval.boundary_tolerance", self.eval.boundary_tolerance)?;
-        if let Some(k) = &self.dataset.intrinsics {
-            crate::geom::Intrinsics::new(k.fx, k.fy, k.cx, k.cy, 1, 1)
-                .map_err(|e| Error::config("dataset.intrinsics", e.to_string()))?;
-        }
         Ok(())
     }
 

@@ -90,7 +90,7 @@ pub fn mapping_loss(
         semantics: labels.is_some(),
     };
     let (out, saved) = render(map, intr, &kf.pose_cw, &req)?;
-    let missing = || Error::invalid("render", "mapping outputs missing");
+    let missing = || Error::internal("mapping render lacks a requested output");
     let rc = out.color.as_ref().ok_or_else(missing)?;
     let rd = out.depth.as_ref().ok_or_else(missing)?;
     let valid: Vec<bool> = kf.depth.data.iter().map(|&d| d > 0.0).collect();
@@ -190,9 +190,9 @@ pub fn map_round(
             },
         )?;
         lap.lap(&mut times.backward);
-        let gp = g
-            .params
-            .ok_or_else(|| Error::invalid("render_backward", "parameter gradients missing"))?;
+        let gp = g.params.ok_or_else(|| {
+            Error::internal("render_backward gave no requested parameter gradients")
+        })?;
         opt.step(map, &gp)?;
         lap.lap(&mut times.optimiser);
         st.iterations = it + 1;

@@ -372,7 +372,9 @@ impl System {
         };
         let (out, _) = render(&self.map, &self.intr, &kf.pose_cw, &req)?;
         let (Some(d), Some(s)) = (&out.depth, &out.silhouette) else {
-            return Err(Error::invalid("render", "densification outputs missing"));
+            return Err(Error::internal(
+                "densification render lacks a requested output",
+            ));
         };
         let dc = &self.cfg.densify;
         let mask = densify_mask(

@@ -55,7 +55,7 @@ fn loss_and_grads(
     lap.lap(&mut times.render);
     let (rc, rd, rs) = match (&out.color, &out.depth, &out.silhouette) {
         (Some(c), Some(d), Some(s)) => (c, d, s),
-        _ => return Err(Error::invalid("render", "tracking outputs missing")),
+        _ => return Err(Error::internal("tracking render lacks a requested output")),
     };
     let mask: Vec<bool> = depth
         .data
@@ -158,7 +158,7 @@ pub fn track_adam(
         lap.lap(&mut times.backward);
         let gp = g
             .pose
-            .ok_or_else(|| Error::invalid("render_backward", "pose gradient missing"))?;
+            .ok_or_else(|| Error::internal("render_backward gave no requested pose gradient"))?;
         pose = opt.step(&pose, &gp)?;
         lap.lap(&mut times.optimiser);
     }
@@ -382,7 +382,7 @@ pub fn track_gauss_newton(
         lap.lap(&mut times.render);
         let (rc, rd, rs) = match (&out.color, &out.depth, &out.silhouette) {
             (Some(c), Some(d), Some(s)) => (c, d, s),
-            _ => return Err(Error::invalid("render", "tracking outputs missing")),
+            _ => return Err(Error::internal("tracking render lacks a requested output")),
         };
         let ne = normal_equations(intr, rc, rd, rs, color, depth, cfg);
         lap.lap(&mut times.loss);

@@ -8,12 +8,11 @@
 //! }
 //! ```
 //!
-//! Intrinsics in pixels with pixel centres at integer coordinates (SPEC §1);
+//! Intrinsics in pixels with pixel centres at integer coordinates (docs/CONVENTIONS.md §1);
 //! `camera_to_world` is the 4×4 rigid `T_wc`, row-major (the Replica /
 //! ScanNet pose-file convention), OpenCV camera axes, metres.
 
 use crate::geom::{Intrinsics, Pose};
-use crate::img::{Image, LabelMap};
 use crate::{Error, Result};
 use serde_json::Value;
 use std::path::Path;
@@ -69,26 +68,4 @@ pub fn read_camera_json(path: &Path) -> Result<(Intrinsics, Pose)> {
     }
     let pose_wc = Pose::from_row_major(&a).map_err(|e| perr("camera_to_world", &e.to_string()))?;
     Ok((intr, pose_wc.inverse()))
-}
-
-/// Per-pixel argmax of semantic logits (ties → lowest class id); pixels
-/// where every logit is ≤ 0 — including pixels no Gaussian covers — get 0
-/// (unlabelled).
-pub fn semantic_argmax(logits: &Image) -> LabelMap {
-    let n = logits.plane_len();
-    let mut best = vec![0.0f32; n];
-    let mut ids = vec![0u16; n];
-    for c in 0..logits.channels.min(u16::MAX as usize) {
-        for (p, &v) in logits.plane(c).iter().enumerate() {
-            if v > best[p] {
-                best[p] = v;
-                ids[p] = c as u16;
-            }
-        }
-    }
-    LabelMap {
-        width: logits.width,
-        height: logits.height,
-        data: ids,
-    }
 }
