@@ -1,397 +1,386 @@
-//! Backward of the compositing, one tile at a time, mirroring `forward.rs`.
-//!
-//! Splats are visited back to front starting from the stored final
-//! transmittance and last-contributor count of each pixel, over the pixel
-//! windows in which the forward blended (replayed, not planned again), and every
-//! per-pixel skip decision is recomputed with the same f32 expressions as
-//! the forward, so the two make identical decisions. Each splat instance
-//! gets its own gradient record (per-tile buffer); the per-Gaussian sums are
-//! formed later in a fixed order, so nothing depends on thread scheduling.
+//! The backward stage driver: check the upstream images, run the backward
+//! tile kernel ([`super::backward_tile`]) in parallel into per-instance
+//! records, reduce each Gaussian's
+//! instances in a fixed (row-major tile) order, then the projection backward
+//! and the f64 pose sum, both in Gaussian-index order.
 
-use super::bin::{TILE, TILE_PIXELS};
-use super::forward::{
-    FEAT_BLOCK, PREFETCH_AHEAD, PREFETCH_RECORDS, R_STRIDE, TileWins, copy_short, fill_short,
-    prefetch, rec_row,
-};
-use super::simd::{self, Simd};
-use super::window::{
-    ALPHA_MAX, LANES, MAX_WINS, PADDED_PIXELS, ROW, SplatRec, TileGrid, Win, alpha_win, win_xy,
-};
+use super::backward_tile::{self, TileIn};
+use super::layout::{G_FEAT, TILE, TILE_PIXELS, padded};
+use super::mem::{copy_short, prefetch_l2, split_lens};
+use super::project::Cam;
+use super::reduce;
+use super::{BackwardTimings, GradRequest, Gradients, ImageGrads, Saved};
+use crate::geom::{Intrinsics, Pose};
+use crate::img::{Image, NON_FINITE, non_finite_bit, non_finite_bits};
+use crate::map::{GaussianMap, MapGrads};
+use crate::{Error, Result};
+use rayon::prelude::*;
+use std::time::Instant;
 
-/// Gradient record of one splat instance: ∂L/∂(px, py, Qa, Qb, Qc, o), then
-/// ∂L/∂feature for each active channel.
-pub(crate) const G_PX: usize = 0;
-pub(crate) const G_PY: usize = 1;
-pub(crate) const G_QA: usize = 2;
-pub(crate) const G_QB: usize = 3;
-pub(crate) const G_QC: usize = 4;
-pub(crate) const G_O: usize = 5;
-pub(crate) const G_FEAT: usize = 6;
-
-/// Length of the per-pixel G·f scratch: the padded tile state rounded up
-/// to a power of two.
-const GFP_LEN: usize = PADDED_PIXELS.next_power_of_two();
-
-/// Inputs of one tile's backward.
-pub(crate) struct TileIn<'a> {
-    /// One packed record per splat, and the tile's instances (record
-    /// indices) in depth order.
-    pub records: &'a [f32],
-    pub inst: &'a [u32],
-    /// Per-splat feature rows, `nfp` floats each: `nfeat` features, then
-    /// zeros.
-    pub feats: &'a [f32],
-    pub nfp: usize,
-    pub nfeat: usize,
-    /// Feature index (within a feature row) of each active channel.
-    pub active: &'a [usize],
-    /// Tile-local upstream gradients of the active channels, pixel-major:
-    /// channel `c` of pixel `p` at `g[p·nap + c]`, `nap` = `active.len()`
-    /// padded to whole [`FEAT_BLOCK`]s (zeros).
-    pub g: &'a [f32],
-    pub t_final: &'a [f32],
-    pub last: &'a [u32],
-    /// The windows in which the forward blended, per splat of this tile.
-    pub wins: &'a TileWins,
-    pub ox: usize,
-    pub oy: usize,
+thread_local! {
+    /// Per-instance gradient records of the last backward on this thread.
+    static INST_SCRATCH: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
-/// Writes one gradient record per instance of the tile into `out`
-/// (`G_FEAT + active.len()` floats each). Like the forward, an AVX2 build of
-/// the same code is used where the CPU has it (same bits: no FMA).
-pub(crate) fn backward_tile(inp: &TileIn, out: &mut [f32]) {
-    #[cfg(target_arch = "x86_64")]
-    if simd::level() == simd::Level::Avx2 {
-        // SAFETY: `level` only reports what the CPU supports.
-        return unsafe { backward_tile_avx2(inp, out) };
-    }
-    backward_tile_impl::<simd::Portable>(inp, out)
+/// One active upstream channel: which record feature it multiplies, and its
+/// plane of `∂L/∂image`.
+struct Active<'a> {
+    feat: usize,
+    plane: &'a [f32],
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,popcnt")]
-unsafe fn backward_tile_avx2(inp: &TileIn, out: &mut [f32]) {
-    backward_tile_impl::<simd::Avx>(inp, out)
-}
+/// A given upstream image with the name its errors use.
+type Named<'a> = (String, &'a Image);
 
-/// Per-splat channel vectors in whole 8-channel blocks: a fixed array for
-/// the common small channel counts (so the compiler keeps it in registers
-/// across a splat's pixels), a vector otherwise.
-trait Blocks<V: Copy>: AsRef<[V]> + AsMut<[V]> {
-    /// The block count, where it is fixed (0: any).
-    const N: usize;
-    fn filled(nb: usize, v: V) -> Self;
-}
-
-impl<V: Copy, const N: usize> Blocks<V> for [V; N] {
-    const N: usize = N;
-    #[inline(always)]
-    fn filled(_: usize, v: V) -> Self {
-        [v; N]
-    }
-}
-
-impl<V: Copy> Blocks<V> for Vec<V> {
-    const N: usize = 0;
-    #[inline(always)]
-    fn filled(nb: usize, v: V) -> Self {
-        vec![v; nb]
-    }
-}
-
-/// What the passes of [`tile_kernel`] keep per window of a splat.
-#[derive(Clone, Copy)]
-struct WinState<V> {
-    win: Win,
-    /// Lane mask of the active pixels.
-    on: V,
-    mask: u32,
-    alpha: V,
-    e: V,
-    /// 1 / (1 − α), T before the splat, the blend weight.
-    inv: V,
-    tk: V,
-    w: V,
-}
-
-impl<V: Copy> WinState<V> {
-    fn new(z: V) -> Self {
-        Self {
-            win: Win::unpack(0),
-            on: z,
-            mask: 0,
-            alpha: z,
-            e: z,
-            inv: z,
-            tk: z,
-            w: z,
+/// Shape-checks the given upstream images and lists their channels. Their
+/// finiteness is checked later, fused into the per-tile gather (one pass
+/// over the images instead of two); [`check_finite_all`] then gives the
+/// exact error. An error here first reports a non-finite value in an
+/// earlier image, as a check of each image in turn would.
+fn collect_active<'a>(
+    saved: &Saved,
+    grads: &'a ImageGrads,
+) -> Result<(Vec<Active<'a>>, Vec<Named<'a>>)> {
+    let intr = saved.intr.expect("checked by caller");
+    let (w, h) = (intr.width, intr.height);
+    let l = &saved.layout;
+    let groups: [(&str, &Option<Image>, Option<usize>, usize); 5] = [
+        ("colour", &grads.color, l.color, 3),
+        ("depth", &grads.depth, l.depth, 1),
+        ("depth2", &grads.depth2, l.depth2, 1),
+        ("silhouette", &grads.silhouette, l.silhouette, 1),
+        ("semantics", &grads.semantics, l.semantics, l.num_classes),
+    ];
+    let mut out = Vec::new();
+    let mut named: Vec<Named> = Vec::new();
+    for (name, img, off, k) in groups {
+        let Some(img) = img else { continue };
+        let what = format!("{name} gradient image");
+        let Some(off) = off else {
+            check_finite_all(&named)?;
+            return Err(Error::invalid(
+                what,
+                "given, but this image was not rendered (see RenderRequest)",
+            ));
+        };
+        if let Err(e) = img.check_shape(&what, w, h, k) {
+            check_finite_all(&named)?;
+            return Err(e);
         }
+        for c in 0..k {
+            out.push(Active {
+                feat: off + c,
+                plane: img.plane(c),
+            });
+        }
+        named.push((what, img));
     }
+    Ok((out, named))
 }
 
-#[inline(always)]
-fn backward_tile_impl<S: Simd>(inp: &TileIn, out: &mut [f32]) {
-    // Same code for every block count; only the scratch type differs.
-    match super::forward::padded(inp.active.len()) / FEAT_BLOCK {
-        1 => tile_kernel::<S, [S::V; 1]>(inp, out),
-        2 => tile_kernel::<S, [S::V; 2]>(inp, out),
-        3 => tile_kernel::<S, [S::V; 3]>(inp, out),
-        4 => tile_kernel::<S, [S::V; 4]>(inp, out),
-        _ => tile_kernel::<S, Vec<S::V>>(inp, out),
-    }
+/// The first non-finite value of the images, in order, as an error.
+fn check_finite_all(named: &[Named]) -> Result<()> {
+    named
+        .iter()
+        .try_for_each(|(what, img)| img.check_finite(what))
 }
 
-#[inline(always)]
-fn tile_kernel<S: Simd, B: Blocks<S::V>>(inp: &TileIn, out: &mut [f32]) {
-    let nact = inp.active.len();
-    let nap = super::forward::padded(nact);
+/// Per-worker tile inputs, reused from tile to tile.
+struct Scratch {
+    g: Vec<f32>,
+    t_final: Vec<f32>,
+    last: Vec<u32>,
+}
+
+pub(crate) fn backward(
+    map: &GaussianMap,
+    intr: &Intrinsics,
+    pose_cw: &Pose,
+    saved: &Saved,
+    grads: &ImageGrads,
+    want: GradRequest,
+) -> Result<(Gradients, BackwardTimings)> {
+    let (active, named) = collect_active(saved, grads)?;
+    if (!want.params && !want.pose) || active.is_empty() || saved.ids.is_empty() {
+        check_finite_all(&named)?;
+        // (Otherwise the reduction checks the geometry as it reads it.)
+        if map.geometry_bad(0..map.len()) {
+            return Err(super::map_error(map));
+        }
+        let result = Gradients {
+            params: want.params.then(|| MapGrads::zeros_like(map)),
+            pose: want.pose.then_some([0.0; 6]),
+        };
+        return Ok((result, BackwardTimings::default()));
+    }
+    let t0 = Instant::now();
+    let cam = Cam::new(intr, pose_cw);
+    let (w, h) = (intr.width, intr.height);
+    let bins = &saved.bins;
+    let nact = active.len();
     let gstride = G_FEAT + nact;
-    // Every feature has an upstream gradient, in order (the usual case):
-    // the active features are the feature row itself, zero padding
-    // included, so no per-channel gather.
-    let all_active = nact == inp.nfeat && inp.active.iter().enumerate().all(|(i, &f)| i == f);
-    let TileIn {
-        records,
-        inst,
-        feats,
-        nfp,
-        active,
-        g,
-        ox,
-        oy,
-        ..
-    } = *inp;
-    let rec_of = |k: usize| {
-        let r = inst[k] as usize * R_STRIDE;
-        &records[r..r + R_STRIDE]
+    let feat_idx: Vec<usize> = active.iter().map(|a| a.feat).collect();
+    let ntiles = bins.tiles_x * bins.tiles_y;
+    // Reused across calls on this thread: a fresh buffer this size (tens of
+    // MB) costs more in page faults than the kernel writes into it. Every
+    // record is overwritten by its tile, so the old contents never matter.
+    let mut inst_grads = INST_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    // No clear: only the newly grown tail is zero-filled (50 MB memset saved).
+    inst_grads.resize(bins.inst_splat.len() * gstride, 0.0);
+    // Disjoint per-tile output slices, split in tile order.
+    let slices = split_lens(
+        &mut inst_grads,
+        bins.tile_offsets
+            .windows(2)
+            .map(|o| (o[1] - o[0]) * gstride),
+    );
+    let nap = padded(nact);
+    let new_scratch = || Scratch {
+        // Padding channels (≥ nact) stay zero: only active ones are written.
+        g: vec![0.0f32; nap * TILE_PIXELS],
+        t_final: vec![1.0f32; TILE_PIXELS],
+        last: vec![0u32; TILE_PIXELS],
     };
-    // Padded rows as in the forward; padding has last = 0, so never active.
-    let mut t = [0.0f32; PADDED_PIXELS];
-    let mut lastf = [0.0f32; PADDED_PIXELS];
-    for p in 0..TILE_PIXELS {
-        let q = (p / TILE) * ROW + p % TILE;
-        t[q] = inp.t_final[p];
-        lastf[q] = inp.last[p] as f32;
-    }
-    let mut gs = [0.0f32; PADDED_PIXELS];
-    // Pixel coordinates per padded offset `q`, and `p | q << 16` for the
-    // tile pixel index `p` (both below 2¹⁶).
-    let grid = TileGrid::new(ox, oy, |q, p| (p | q << 16) as u32);
-    let kmax = inp.last.iter().copied().max().unwrap_or(0) as usize;
-    // Per splat: its active features (padded) and ∂L/∂feature accumulators.
-    // Channels past `nact` stay 0 in `fa`, so they add nothing.
-    let nb = nap / FEAT_BLOCK;
-    let mut fa = B::filled(nb, S::zero());
-    let mut dfeat = B::filled(nb, S::zero());
-    let c = S::splat;
-    let mut st = [WinState::<S::V>::new(S::zero()); MAX_WINS];
-    // The current splat's active pixels, packed (see [`Simd::compress`]):
-    // blend weight, and tile pixel index | padded state index << 16 (as
-    // `u32` bits); and G·f per padded pixel, read back per window.
-    let mut bw = [0.0f32; MAX_WINS * LANES + LANES];
-    let mut bpq = [0.0f32; MAX_WINS * LANES + LANES];
-    // (Indexed by a value masked to 9 bits, so the bounds check is
-    // provably true.)
-    let mut gfp = [0.0f32; GFP_LEN];
-    // Compile-time lengths where the block count is fixed, so indexing
-    // by a masked pixel index needs no bounds check.
-    let nap = if B::N == 0 { nap } else { B::N * FEAT_BLOCK };
-    let g = &g[..nap * TILE_PIXELS];
-    for k in (0..kmax).rev() {
-        // The records go to a buffer of tens of MB that is not in cache:
-        // fetch an earlier splat's record ahead so the stores do not wait.
-        if k >= PREFETCH_RECORDS {
-            let a = (k - PREFETCH_RECORDS) * gstride;
-            prefetch(&out[a..a + gstride]);
-        }
-        let o_rec = &mut out[k * gstride..(k + 1) * gstride];
-        // The forward's windows of this splat (none: nothing to do).
-        let wins = inp.wins.of(k);
-        if wins.is_empty() {
-            fill_short(o_rec, 0.0);
-            continue;
-        }
-        let rec = rec_of(k);
-        let sp = SplatRec::read(rec);
-        let (qa, qb, qc, o) = (sp.qa, sp.qb, sp.qc, sp.o);
-        let row = rec_row(rec);
-        let feat = &feats[row * nfp..(row + 1) * nfp];
-        // Back to front: fetch the feature row of an earlier splat ahead.
-        if k >= PREFETCH_RECORDS {
-            prefetch(rec_of(k - PREFETCH_RECORDS));
-        }
-        if k >= PREFETCH_AHEAD {
-            let r = rec_row(rec_of(k - PREFETCH_AHEAD));
-            prefetch(&feats[r * nfp..(r + 1) * nfp]);
-        }
-        for (b, fv) in fa.as_mut().iter_mut().enumerate() {
-            let f8: [f32; FEAT_BLOCK] = if all_active {
-                feat[b * FEAT_BLOCK..(b + 1) * FEAT_BLOCK]
-                    .try_into()
-                    .unwrap()
-            } else {
-                std::array::from_fn(|j| active.get(b * FEAT_BLOCK + j).map_or(0.0, |&fi| feat[fi]))
-            };
-            *fv = S::load(&f8);
-        }
-        let kk = c((k + 1) as f32);
-        let (one, zero) = (c(1.0), S::zero());
-        let (qav, qbv, qcv, ov) = (c(qa), c(qb), c(qc), c(o));
-        let mut d = [S::zero(); 6];
-        dfeat.as_mut().iter_mut().for_each(|v| *v = S::zero());
-        // Three branch-free passes over the splat's windows (disjoint
-        // pixels, so the order of the per-pixel updates changes nothing,
-        // and the sums below run in window order as before): α and T, then
-        // the channel loops (data-dependent exits), then the ∂L/∂α terms.
-        // Kept apart so the out-of-order core overlaps the windows' long
-        // exp chains instead of restarting them after each mispredicted
-        // loop exit. (The forward saved only the windows in which this
-        // splat blended a pixel.)
-        let nw = wins.len();
-        let mut nb = 0;
-        for (ws, &packed) in st.iter_mut().zip(wins) {
-            let win = Win::unpack(packed);
-            let (q0, q1) = (win.qa, win.qb);
-            let xy = win_xy::<S>(&sp, &grid, &win);
-            let (alpha, e) = alpha_win::<S>(&sp, &xy);
-            // Active: blended in the forward (valid and not after the last).
-            let later = S::le(kk, S::load2(&lastf, q0, q1));
-            let on = S::and(S::gt(alpha, zero), later);
-            ws.win = win;
-            let alpha = S::and(alpha, on);
-            let tr = S::load2(&t, q0, q1);
-            // One division per lane: T before this splat and 1/(1 − α) for
-            // the ∂L/∂α term below.
-            let inv = S::div(one, S::sub(one, alpha));
-            let tk = S::mul(tr, inv);
-            S::store2(&mut t, q0, q1, S::select(on, tk, tr));
-            let w = S::and(S::mul(alpha, tk), on);
-            ws.mask = S::movemask(on);
-            (ws.on, ws.alpha, ws.e, ws.inv, ws.tk, ws.w) = (on, alpha, e, inv, tk, w);
-            let pq = S::load2(&grid.idx, q0, q1);
-            S::compress(w, ws.mask, &mut bw, nb);
-            S::compress(pq, ws.mask, &mut bpq, nb);
-            nb += ws.mask.count_ones() as usize;
-        }
-        if nb == 0 {
-            fill_short(o_rec, 0.0);
-            continue;
-        }
-        // Per active pixel, one pass over its contiguous channels: G·f for
-        // ∂L/∂α and w·G for ∂L/∂f, in window order and lane order within a
-        // window (the order of the ∂L/∂f sums).
-        for (&wl, &pq) in bw[..nb].iter().zip(&bpq[..nb]) {
-            let pq = pq.to_bits() as usize;
-            // Always below TILE_PIXELS and PADDED_PIXELS; the masks let
-            // the compiler see it.
-            let (p, q) = (pq & (TILE_PIXELS - 1), (pq >> 16) & (GFP_LEN - 1));
-            let w = S::splat(wl);
-            let gp = &g[p * nap..(p + 1) * nap];
-            let (fb, db) = (fa.as_ref(), dfeat.as_mut());
-            let mut s8 = S::zero();
-            for (b, (fv, dv)) in fb.iter().zip(db.iter_mut()).enumerate() {
-                let gb: &[f32; FEAT_BLOCK] =
-                    gp[b * FEAT_BLOCK..(b + 1) * FEAT_BLOCK].try_into().unwrap();
-                let gv = S::load(gb);
-                s8 = S::add(s8, S::mul(gv, *fv));
-                *dv = S::add(*dv, S::mul(w, gv));
+    let flags = slices
+        .into_par_iter()
+        .enumerate()
+        .map_init(new_scratch, |sc, (t, out)| {
+            let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
+            let (ox, oy) = ((t % bins.tiles_x) * TILE, (t / bins.tiles_x) * TILE);
+            let nx = TILE.min(w - ox);
+            let ny = TILE.min(h - oy);
+            let mut flag = 0u32;
+            // The next tile (usually this worker's next one) reads its
+            // upstream rows from memory: start fetching them into L2 now,
+            // so its gather below does not wait on memory.
+            if t + 1 < ntiles {
+                let (nox, noy) = (
+                    ((t + 1) % bins.tiles_x) * TILE,
+                    ((t + 1) / bins.tiles_x) * TILE,
+                );
+                let (nnx, nny) = (TILE.min(w - nox), TILE.min(h - noy));
+                for ly in 0..nny {
+                    let src = (noy + ly) * w + nox;
+                    for act in &active {
+                        prefetch_l2(&act.plane[src..src + nnx]);
+                    }
+                    prefetch_l2(&saved.final_t[src..src + nnx]);
+                    prefetch_l2(&saved.last[src..src + nnx]);
+                }
             }
-            gfp[q] = S::hsum(s8);
-        }
-        for ws in &st[..nw] {
-            let (q0, q1) = (ws.win.qa, ws.win.qb);
-            let xy = win_xy::<S>(&sp, &grid, &ws.win);
-            let (dx, dy) = (xy.dx, xy.dy);
-            let (alpha, e) = (ws.alpha, ws.e);
-            // Inactive lanes read stale (or never written) values: masked.
-            let gf = S::and(ws.on, S::load2(&gfp, q0, q1));
-            let gsr = S::load2(&gs, q0, q1);
-            let da = S::sub(S::mul(ws.tk, gf), S::mul(gsr, ws.inv));
-            // No gradient through the 0.99 clamp.
-            let live = S::and(ws.on, S::lt(S::mul(ov, e), c(ALPHA_MAX)));
-            S::store2(&mut gs, q0, q1, S::add(gsr, S::mul(ws.w, gf)));
-            let da = S::and(live, da);
-            let ds = S::mul(S::neg(alpha), da);
-            let nds = S::neg(ds);
-            let half_ds = S::mul(ds, c(0.5));
-            d[0] = S::add(d[0], S::mul(nds, S::add(S::mul(qav, dx), S::mul(qbv, dy))));
-            d[1] = S::add(d[1], S::mul(nds, S::add(S::mul(qcv, dy), S::mul(qbv, dx))));
-            d[2] = S::add(d[2], S::mul(S::mul(half_ds, dx), dx));
-            d[3] = S::add(d[3], S::mul(S::mul(ds, dx), dy));
-            d[4] = S::add(d[4], S::mul(S::mul(half_ds, dy), dy));
-            d[5] = S::add(d[5], S::mul(e, da));
-        }
-        // The six sums at once (each left to right over its lanes).
-        let z = S::zero();
-        let sums = S::store(S::lane_sums([d[0], d[1], d[2], d[3], d[4], d[5], z, z]));
-        o_rec[..G_FEAT].copy_from_slice(&sums[..G_FEAT]);
-        for (dst, dv) in o_rec[G_FEAT..].chunks_mut(FEAT_BLOCK).zip(dfeat.as_ref()) {
-            let n = dst.len();
-            copy_short(dst, &S::store(*dv)[..n]);
-        }
+            if a == b {
+                // Nothing to differentiate, but its upstream pixels are
+                // still checked for finiteness.
+                for act in &active {
+                    for ly in 0..ny {
+                        let src = (oy + ly) * w + ox;
+                        let row = &act.plane[src..src + nx];
+                        flag |= non_finite_bits(row);
+                    }
+                }
+                return flag;
+            }
+            if nx < TILE || ny < TILE {
+                // Pixels outside the image: no gradient, T = 1, no splat.
+                sc.g.fill(0.0);
+                sc.t_final.fill(1.0);
+                sc.last.fill(0);
+            }
+            for ly in 0..ny {
+                let src = (oy + ly) * w + ox;
+                let dst = ly * TILE;
+                copy_short(
+                    &mut sc.t_final[dst..dst + nx],
+                    &saved.final_t[src..src + nx],
+                );
+                copy_short(&mut sc.last[dst..dst + nx], &saved.last[src..src + nx]);
+                // Planar rows to the pixel-major tile buffer, one channel at
+                // a time (contiguous loads, stores into the cached tile).
+                let g = &mut sc.g[dst * nap..(dst + nx) * nap];
+                for (c, act) in active.iter().enumerate() {
+                    let row = &act.plane[src..src + nx];
+                    for (p, &v) in g.chunks_exact_mut(nap).zip(row) {
+                        p[c] = v;
+                        flag |= non_finite_bit(v);
+                    }
+                }
+            }
+            backward_tile::run(
+                &TileIn {
+                    records: &saved.records,
+                    inst: &bins.inst_splat[a..b],
+                    feats: &saved.feats,
+                    nfp: saved.nfp,
+                    nfeat: saved.layout.nfeat,
+                    active: &feat_idx,
+                    g: &sc.g,
+                    t_final: &sc.t_final,
+                    last: &sc.last,
+                    wins: &saved.wins[t],
+                    ox,
+                    oy,
+                },
+                out,
+            );
+            flag
+        })
+        .reduce(|| 0, |a, b| a | b);
+    if flags & NON_FINITE != 0 {
+        INST_SCRATCH.with(|c| *c.borrow_mut() = inst_grads);
+        check_finite_all(&named)?;
+        // The fused check and `check_finite` test the same pixels.
+        return Err(Error::invalid(
+            "render backward",
+            "non-finite upstream gradient",
+        ));
     }
-    // Instances after the last contributor of every pixel get zeros.
-    for v in out[kmax * gstride..].iter_mut() {
-        *v = 0.0;
+    let t1 = Instant::now();
+    let mut result = Gradients {
+        params: want.params.then(|| uninit_like(map)),
+        pose: want.pose.then_some([0.0; 6]),
+    };
+    let (pose, geometry_bad) = reduce::reduce(
+        &reduce::ReduceIn {
+            map,
+            cam: &cam,
+            bins,
+            ids: &saved.ids,
+            layout: &saved.layout,
+            feat_idx: &feat_idx,
+            inst_grads: &inst_grads,
+        },
+        result.params.as_mut(),
+        want.pose,
+    );
+    if geometry_bad {
+        INST_SCRATCH.with(|c| *c.borrow_mut() = inst_grads);
+        return Err(super::map_error(map));
+    }
+    if let Some(p) = pose {
+        result.pose = Some(p);
+    }
+    INST_SCRATCH.with(|c| *c.borrow_mut() = inst_grads);
+    let t2 = Instant::now();
+    Ok((
+        result,
+        BackwardTimings {
+            raster: (t1 - t0).as_secs_f64(),
+            project: (t2 - t1).as_secs_f64(),
+        },
+    ))
+}
+
+/// Gradient arrays shaped like `map` with unspecified contents (tens of
+/// MB, from the pool): [`reduce::reduce`] writes every entry.
+fn uninit_like(map: &GaussianMap) -> MapGrads {
+    let z = |v: &Vec<f32>| crate::pool::take_for_overwrite(v.len());
+    MapGrads {
+        means: z(&map.means),
+        log_scales: z(&map.log_scales),
+        quats: z(&map.quats),
+        opacity_logits: z(&map.opacity_logits),
+        colors: z(&map.colors),
+        semantics: z(&map.semantics),
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::super::forward::{TileOut, render_tile, test_tile};
     use super::*;
+    use crate::map::ScaleKind;
+    use crate::render::{RenderRequest, render, render_backward};
 
-    /// The AVX2 build (intrinsics for the channel loop) and the portable
-    /// build of the tile backward give the same bits, for a fixed block
-    /// count (1, 3) and the any-count fallback (6 blocks).
+    /// The finiteness check fused into the tile gather reports exactly what
+    /// checking each upstream image in turn would: for NaN/±Inf in covered,
+    /// empty and partial edge tiles, in every image, and ahead of a later
+    /// image's shape error or when no gradient is wanted.
     #[test]
-    #[cfg(target_arch = "x86_64")]
-    fn avx2_path_matches_portable_bits() {
-        if !std::is_x86_feature_detected!("avx2") {
-            return;
+    fn fused_upstream_check_matches_check_finite() {
+        let k = Intrinsics::new(30.0, 30.0, 19.5, 17.0, 40, 35).unwrap();
+        let mut m = GaussianMap::new(ScaleKind::Isotropic, 2);
+        // Splats near the top-left only, so most tiles are empty.
+        for i in 0..6 {
+            let f = i as f32;
+            m.push(
+                [-0.4 + 0.05 * f, -0.3 + 0.04 * f, 1.0],
+                &[-3.5],
+                [1.0, 0.0, 0.0, 0.0],
+                0.5,
+                [0.2, 0.5, 0.1 * f],
+                &[f, -f],
+                0,
+            )
+            .unwrap();
         }
-        for (nfeat, skip) in [(5, 1), (22, 1), (44, 1), (22, usize::MAX)] {
-            let (recs, feats, nfp) = test_tile(nfeat);
-            let mut fwd = TileOut::default();
-            let inst: Vec<u32> = (0..(recs.len() / R_STRIDE) as u32).collect();
-            render_tile(&recs, &inst, &feats, nfp, 0, 0, 16, 14, &mut fwd);
-            // Every channel active except one, so the gather is exercised
-            // (or all of them: the feature row is used as it is).
-            let active: Vec<usize> = (0..nfeat).filter(|&c| c != skip).collect();
-            let nap = super::super::forward::padded(active.len());
-            let g: Vec<f32> = (0..nap * TILE_PIXELS)
-                .map(|i| {
-                    if i % nap < active.len() {
-                        ((i * 7) % 13) as f32 * 0.05 - 0.3
-                    } else {
-                        0.0
+        // One in the partial bottom-right tile.
+        m.push(
+            [0.583, 0.533, 1.0],
+            &[-3.5],
+            [1.0, 0.0, 0.0, 0.0],
+            0.5,
+            [0.3; 3],
+            &[1.0, 2.0],
+            0,
+        )
+        .unwrap();
+        let (out, saved) = render(&m, &k, &Pose::IDENTITY, &RenderRequest::ALL).unwrap();
+        // Tiles 0 and 8 (partial corner) have splats, 2 and 6 (partial) none.
+        let n = |t: usize| saved.bins.tile_offsets[t + 1] - saved.bins.tile_offsets[t];
+        assert!(n(0) > 0 && n(8) > 0 && n(2) == 0 && n(6) == 0);
+        let filled = |o: &Option<Image>| {
+            o.as_ref().map(|im| {
+                let mut g = im.clone();
+                for (i, v) in g.data.iter_mut().enumerate() {
+                    *v = (i % 7) as f32 * 0.1 - 0.3;
+                }
+                g
+            })
+        };
+        let base = ImageGrads {
+            color: filled(&out.color),
+            depth: filled(&out.depth),
+            semantics: filled(&out.semantics),
+            ..Default::default()
+        };
+        let want = GradRequest {
+            params: true,
+            pose: true,
+        };
+        let run = |g: &ImageGrads, want| {
+            render_backward(&m, &k, &Pose::IDENTITY, &saved, g, want).map(|_| ())
+        };
+        run(&base, want).unwrap();
+        // (x, y): covered tiles, empty tiles (one partial), the partial corner.
+        for (x, y) in [(0, 0), (5, 4), (35, 5), (39, 34), (33, 32), (3, 33)] {
+            for which in 0..3 {
+                for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+                    let mut g = base.clone();
+                    let (img, name) = match which {
+                        0 => (g.color.as_mut().unwrap(), "colour"),
+                        1 => (g.depth.as_mut().unwrap(), "depth"),
+                        _ => (g.semantics.as_mut().unwrap(), "semantics"),
+                    };
+                    let c = img.channels - 1;
+                    img.set(c, x, y, bad);
+                    let expect = img
+                        .check_finite(&format!("{name} gradient image"))
+                        .unwrap_err()
+                        .to_string();
+                    for w in [want, GradRequest::default()] {
+                        let e = run(&g, w).unwrap_err().to_string();
+                        assert_eq!(e, expect);
                     }
-                })
-                .collect();
-            let inp = TileIn {
-                records: &recs,
-                inst: &inst,
-                feats: &feats,
-                nfp,
-                nfeat,
-                active: &active,
-                g: &g,
-                t_final: &fwd.t,
-                last: &fwd.last,
-                wins: &fwd.wins,
-                ox: 0,
-                oy: 0,
-            };
-            let n = (recs.len() / R_STRIDE) * (G_FEAT + active.len());
-            let (mut a, mut b) = (vec![f32::NAN; n], vec![f32::NAN; n]);
-            backward_tile_impl::<simd::Portable>(&inp, &mut a);
-            // SAFETY: AVX2 checked above.
-            unsafe { backward_tile_avx2(&inp, &mut b) };
-            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&a), bits(&b), "nfeat {nfeat}");
-            assert!(a.iter().all(|v| v.is_finite()));
-            assert!(a.iter().filter(|&&v| v != 0.0).count() > 100);
+                    // An earlier image's bad value wins over a later shape error.
+                    if which == 0 {
+                        g.semantics = Some(Image::zeros(3, 3, 2));
+                        assert_eq!(run(&g, want).unwrap_err().to_string(), expect);
+                    }
+                }
+            }
         }
+        // A later image's shape error still wins over nothing bad earlier.
+        let mut g = base.clone();
+        g.semantics = Some(Image::zeros(3, 3, 2));
+        assert!(run(&g, want).unwrap_err().to_string().contains("semantics"));
     }
 }

@@ -4,14 +4,10 @@
 //! counts + prefix sums + an ordered scatter, so the result is the same for
 //! any thread count.
 
+use super::layout::TILE;
 use super::project::Splat;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
-
-/// Tile edge in pixels.
-pub const TILE: usize = 16;
-/// Pixels per tile.
-pub const TILE_PIXELS: usize = TILE * TILE;
 
 /// The binning of one frame.
 #[derive(Clone, Debug, Default)]
@@ -277,7 +273,7 @@ pub(crate) fn bin_into<F>(
         let end = ((j + 1) * CHUNK).min(rects.len());
         splat_offsets[end] - splat_offsets[j * CHUNK]
     });
-    super::split_lens(&mut out.splat_slots, lens)
+    super::mem::split_lens(&mut out.splat_slots, lens)
         .into_par_iter()
         .zip(cursors.into_par_iter())
         .enumerate()

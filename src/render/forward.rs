@@ -1,493 +1,688 @@
-//! Front-to-back compositing of one 16×16 tile (SPEC §3).
-//!
-//! Per splat the tile is processed in 8-pixel windows over its rows, with
-//! branch-free masks so the loops vectorise. Per pixel, exactly:
-//! `σ = ½(Qa dx² + Qc dy²) + Qb dx dy` (skip if σ < 0),
-//! `α = min(0.99, o·exp(−σ))` (skip if α < 1/255),
-//! `T' = T(1 − α)` (stop, not blended, if T' < 1e-4), `w = αT`, `T = T'`.
+//! The forward stage driver: projection of every Gaussian, compaction of
+//! the survivors, depth sort and tile binning, packing of the splat records
+//! and feature rows, then compositing every tile (the kernel is
+//! [`super::forward_tile`]) and writing each finished tile straight into the
+//! output planes.
 
-use super::bin::{TILE, TILE_PIXELS};
-#[cfg(target_arch = "x86_64")]
-use super::simd::Level;
-use super::simd::{self, Simd};
-use super::window::{
-    LANES, MAX_WINS, PADDED_PIXELS, ROW, Span, SplatRec, T_MIN, TileGrid, WIN_BUF, Win, alpha_win,
-    win_xy, windows,
+use super::bin::{self, Bins};
+use super::forward_tile::{self, TileIn, TileOut};
+use super::layout::{
+    Layout, R_IQA, R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_ROW, R_STRIDE, R_TAU, R_X0, R_X1, R_Y0,
+    R_Y1, TILE, padded,
 };
+use super::mem::{copy_short, fill_short, prefetch_l2, split_lens};
+use super::project::{self, Cam, Splat};
+use super::window::TileWins;
+use super::{ForwardTimings, RECYCLED, Recycled, RenderOutput, RenderRequest, Saved, map_error};
+use crate::geom::{Intrinsics, Pose};
+use crate::img::{self, Image};
+use crate::map::GaussianMap;
+use crate::{Result, pool};
+use rayon::prelude::*;
+use std::time::Instant;
 
-/// Record layout of a packed splat (f32 each; one record per visible splat,
-/// shared by all its tile instances).
-pub(crate) const R_PX: usize = 0;
-pub(crate) const R_PY: usize = 1;
-pub(crate) const R_QA: usize = 2;
-pub(crate) const R_QB: usize = 3;
-pub(crate) const R_QC: usize = 4;
-pub(crate) const R_O: usize = 5;
-/// The pixel box (first and last column, first and last row), as `u32`
-/// bits.
-pub(crate) const R_X0: usize = 6;
-pub(crate) const R_X1: usize = 7;
-pub(crate) const R_Y0: usize = 8;
-pub(crate) const R_Y1: usize = 9;
-/// Row of the splat in the per-splat feature array (`u32` bits), so records
-/// stay small whatever the channel count.
-pub(crate) const R_ROW: usize = 10;
-/// The splat's [`super::window::span_consts`].
-pub(crate) const R_TAU: usize = 11;
-pub(crate) const R_SCHUR: usize = 12;
-pub(crate) const R_IQA: usize = 13;
-/// Floats per record.
-pub(crate) const R_STRIDE: usize = 14;
-/// Feature rows are padded to a multiple of this many channels (zeros), so
-/// per-pixel channel loops run on whole 8-wide vectors.
-pub(crate) const FEAT_BLOCK: usize = 8;
-
-/// `n` rounded up to a whole number of [`FEAT_BLOCK`]s (at least one).
-pub(crate) fn padded(n: usize) -> usize {
-    n.div_ceil(FEAT_BLOCK).max(1) * FEAT_BLOCK
+thread_local! {
+    static PROJ_SCRATCH: std::cell::RefCell<Vec<Option<Splat>>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+    static SPLAT_SCRATCH: std::cell::RefCell<Vec<Splat>> =
+        const { std::cell::RefCell::new(Vec::new()) };
 }
 
-/// `dst.copy_from_slice(src)` for short slices of runtime length without a
-/// library call (at these lengths a `memcpy` call costs more than the
-/// copy): whole blocks of eight, then at most seven single elements.
-#[inline(always)]
-pub(crate) fn copy_short<T: Copy>(dst: &mut [T], src: &[T]) {
-    assert_eq!(dst.len(), src.len(), "copy_short: length mismatch");
-    let mut d = dst.chunks_exact_mut(8);
-    let mut s = src.chunks_exact(8);
-    for (a, b) in (&mut d).zip(&mut s) {
-        let a: &mut [T; 8] = a.try_into().expect("exact chunk");
-        *a = *<&[T; 8]>::try_from(b).expect("exact chunk");
-    }
-    let (dt, st) = (d.into_remainder(), s.remainder());
-    for j in 0..7 {
-        if j < dt.len() {
-            dt[j] = st[j];
-        }
-    }
-}
-
-/// `dst.fill(v)` for short slices, like [`copy_short`].
-#[inline(always)]
-pub(crate) fn fill_short<T: Copy>(dst: &mut [T], v: T) {
-    let mut d = dst.chunks_exact_mut(8);
-    for a in &mut d {
-        let a: &mut [T; 8] = a.try_into().expect("exact chunk");
-        *a = [v; 8];
-    }
-    let dt = d.into_remainder();
-    for j in 0..7 {
-        if j < dt.len() {
-            dt[j] = v;
-        }
-    }
-}
-
-/// `acc[j] += w · f[j]` over whole 8-channel blocks.
-#[inline(always)]
-pub(crate) fn axpy_blocks(acc: &mut [f32], w: f32, f: &[f32]) {
-    for (a, b) in acc
-        .chunks_exact_mut(FEAT_BLOCK)
-        .zip(f.chunks_exact(FEAT_BLOCK))
-    {
-        let a: &mut [f32; FEAT_BLOCK] = a.try_into().unwrap();
-        let b: &[f32; FEAT_BLOCK] = b.try_into().unwrap();
-        for j in 0..FEAT_BLOCK {
-            a[j] += w * b[j];
-        }
-    }
-}
-
-/// Feature row stored in a record.
-#[inline(always)]
-pub(crate) fn rec_row(rec: &[f32]) -> usize {
-    rec[R_ROW].to_bits() as usize
-}
-
-/// How many splats ahead the tile loops prefetch feature rows.
-pub(crate) const PREFETCH_AHEAD: usize = 4;
-/// How many splats ahead the tile loops prefetch records: far enough that
-/// the record is in cache when the feature prefetch above reads its row.
-pub(crate) const PREFETCH_RECORDS: usize = 4 * PREFETCH_AHEAD;
-
-/// Prefetch targets: the values of x86's `_MM_HINT_T0` (level 1) and
-/// `_MM_HINT_T1` (level 2).
-const TO_L1: i32 = 3;
-const TO_L2: i32 = 2;
-#[cfg(target_arch = "x86_64")]
-const _: () =
-    assert!(TO_L1 == std::arch::x86_64::_MM_HINT_T0 && TO_L2 == std::arch::x86_64::_MM_HINT_T1);
-
-/// Asks the CPU to start loading `s` into the cache level `HINT` names (a
-/// hint: no effect on results, a no-op off x86-64).
-#[inline(always)]
-fn prefetch_to<const HINT: i32, T>(s: &[T]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        // One hint per 64-byte line, plus the last element's line (a plain
-        // counted loop: an iterator chain here compiled to a state machine
-        // of a dozen instructions per hint).
-        let step = (64 / std::mem::size_of::<T>().max(1)).max(1);
-        let n = s.len();
-        // SAFETY: prefetching never faults; every address is in bounds.
-        let hint = |j: usize| unsafe {
-            std::arch::x86_64::_mm_prefetch::<HINT>(s.as_ptr().add(j) as *const i8)
-        };
-        if n > 0 {
-            let mut j = 0;
-            while j < n {
-                hint(j);
-                j += step;
+/// The forward of [`super::render`] on checked inputs (see there).
+pub(crate) fn forward(
+    map: &GaussianMap,
+    intr: &Intrinsics,
+    pose_cw: &Pose,
+    request: &RenderRequest,
+) -> Result<(RenderOutput, Saved)> {
+    // The map's values are checked in the passes that read them anyway,
+    // so it is not scanned separately (22 MB at 640×480 with 200k Gaussians
+    // and C = 16): the geometry of each chunk right before it is projected
+    // (projection must not see NaN), the colours and semantic logits of the
+    // visible splats as they are packed and of the culled ones in the
+    // compaction.
+    let t0 = Instant::now();
+    let cam = Cam::new(intr, pose_cw);
+    let layout = Layout::new(request, map.num_classes);
+    let (want_col, want_sem) = (layout.color.is_some(), layout.semantics.is_some());
+    let features_bad = |id: usize| map.features_bad(id, want_col, want_sem);
+    // Scratch reused across frames on this thread (fresh multi-MB vectors
+    // cost more in page faults than the projection itself).
+    let mut projected = PROJ_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    let mut splats = SPLAT_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    // Every entry is overwritten below; only growth writes anything here.
+    projected.resize(map.len(), None);
+    // Projection, and the survivors counted per fixed chunk while the chunk
+    // is still in cache.
+    const PCHUNK: usize = 1024;
+    let (counts, geometry_bad): (Vec<usize>, Vec<bool>) = projected
+        .par_chunks_mut(PCHUNK)
+        .enumerate()
+        .map(|(j, out)| {
+            if map.geometry_bad(j * PCHUNK..j * PCHUNK + out.len()) {
+                out.fill(None);
+                return (0, true);
             }
-            hint(n - 1);
-        }
+            project::project_chunk(map, j * PCHUNK, &cam, out);
+            (out.iter().filter(|s| s.is_some()).count(), false)
+        })
+        .unzip();
+    if geometry_bad.iter().any(|&b| b) {
+        return Err(map_error(map));
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = s;
-}
-
-/// Asks the CPU to start loading `s` into the level-1 cache.
-#[inline(always)]
-pub(crate) fn prefetch(s: &[f32]) {
-    prefetch_to::<TO_L1, f32>(s)
-}
-
-/// Asks the CPU to start loading `s` into the level-2 cache: for data
-/// needed only after a long computation, without pushing that
-/// computation's working set out of the level-1 cache.
-#[inline(always)]
-pub(crate) fn prefetch_l2<T>(s: &[T]) {
-    prefetch_to::<TO_L2, T>(s)
-}
-
-/// Output of one tile: `acc[p * nfp + ch]` (pixel-major, padded channels),
-/// final transmittance, and the
-/// number of splats of the tile list up to and including the last blended one
-/// (0 = none) per pixel. The kernel overwrites every field, so one value can
-/// be reused for tile after tile (no per-tile allocation).
-#[derive(Default)]
-pub(crate) struct TileOut {
-    pub acc: Vec<f32>,
-    pub t: Vec<f32>,
-    pub last: Vec<u32>,
-    pub blends: u64,
-    /// The windows of every splat the tile visited, for the backward.
-    pub wins: TileWins,
-}
-
-/// The pixel windows ([`Win::pack`]ed) in which the forward blended at
-/// least one pixel, for each splat of one tile, in tile-list order: splat `k`'s are
-/// `wins[end[k − 1]..end[k]]` (`end[−1]` = 0). Splats after an early stop
-/// have no entry. The backward replays them instead of planning again
-/// (same windows by construction, so the same bits).
-#[derive(Clone, Debug, Default)]
-pub(crate) struct TileWins {
-    pub wins: Vec<u32>,
-    pub end: Vec<u32>,
-}
-
-impl TileWins {
-    /// Windows of splat `k` (which the forward must have visited).
-    #[inline(always)]
-    pub fn of(&self, k: usize) -> &[u32] {
-        let a = if k == 0 { 0 } else { self.end[k - 1] as usize };
-        &self.wins[a..self.end[k] as usize]
+    let mut rec = RECYCLED
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .take()
+        .unwrap_or_default();
+    // Compaction in one parallel pass over the same chunks: each lists its
+    // survivors (Gaussian order) and their splats in its own stretch of
+    // `ids` and `splats`, so every entry of both is written.
+    let nids = counts.iter().sum();
+    let mut ids = pool::reuse_for_overwrite(std::mem::take(&mut rec.ids), nids);
+    splats = pool::reuse_for_overwrite(splats, nids);
+    let culled_bad = split_lens(&mut ids, counts.iter().copied())
+        .into_par_iter()
+        .zip(split_lens(&mut splats, counts.iter().copied()))
+        .zip(projected.par_chunks(PCHUNK))
+        .enumerate()
+        .map(|(j, ((oi, os), ch))| {
+            let kept = (ch.iter().enumerate()).filter_map(|(i, s)| s.map(|s| (i, s)));
+            for ((o, d), (i, s)) in oi.iter_mut().zip(os.iter_mut()).zip(kept) {
+                *o = (j * PCHUNK + i) as u32;
+                *d = s;
+            }
+            // The culled Gaussians' colours and semantic logits.
+            (ch.iter().enumerate())
+                .filter(|(_, s)| s.is_none())
+                .fold(false, |f, (i, _)| f | features_bad(j * PCHUNK + i))
+        })
+        .reduce(|| false, |a, b| a | b);
+    // Groups the request does not render are not read at all: scanned.
+    let unread = |want: bool, v: &[f32]| !want && img::first_non_finite(v).is_some();
+    let bad = culled_bad || unread(want_col, &map.colors) || unread(want_sem, &map.semantics);
+    let t1 = Instant::now();
+    let (w, h) = (intr.width, intr.height);
+    let mut bins = std::mem::take(&mut rec.bins);
+    // Every float of every record is written by the binning.
+    let mut records = pool::take_for_overwrite(splats.len() * R_STRIDE);
+    bin::bin_into(
+        &splats,
+        w,
+        h,
+        &mut bins,
+        &mut records,
+        R_STRIDE,
+        pack_record,
+    );
+    let nfp = padded(layout.nfeat);
+    let (feats, packed_bad) = pack_features(map, &layout, &ids, &splats, nfp);
+    if bad || packed_bad {
+        return Err(map_error(map));
     }
-}
-
-/// Composites one tile. `records` holds one packed record per splat
-/// ([`R_STRIDE`] floats each) and `inst` the tile's instances in depth order
-/// (record indices); `feats` holds `nfp` (padded) features per
-/// feature row; `(ox, oy)` is the tile's top-left pixel and `(width, height)`
-/// the image size.
-///
-/// On x86-64 CPUs with AVX2 the same code is compiled a second time with
-/// AVX2 enabled (runtime detection, see [`super::simd::level`]; no FMA, so
-/// both paths give the same bits).
-/// Writes the result into `out` (every field overwritten).
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn render_tile(
-    records: &[f32],
-    inst: &[u32],
-    feats: &[f32],
-    nfp: usize,
-    ox: usize,
-    oy: usize,
-    width: usize,
-    height: usize,
-    out: &mut TileOut,
-) {
-    #[cfg(target_arch = "x86_64")]
-    if super::simd::level() == Level::Avx2 {
-        // SAFETY: `level` only reports what the CPU supports.
-        return unsafe { render_tile_avx2(records, inst, feats, nfp, ox, oy, width, height, out) };
-    }
-    render_tile_impl::<simd::Portable>(records, inst, feats, nfp, ox, oy, width, height, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,popcnt")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn render_tile_avx2(
-    records: &[f32],
-    inst: &[u32],
-    feats: &[f32],
-    nfp: usize,
-    ox: usize,
-    oy: usize,
-    width: usize,
-    height: usize,
-    out: &mut TileOut,
-) {
-    render_tile_impl::<simd::Avx>(records, inst, feats, nfp, ox, oy, width, height, out)
-}
-
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn render_tile_impl<S: Simd>(
-    records: &[f32],
-    inst: &[u32],
-    feats: &[f32],
-    nfp: usize,
-    ox: usize,
-    oy: usize,
-    width: usize,
-    height: usize,
-    out: &mut TileOut,
-) {
-    // Same code for every block count; a compile-time count lets the
-    // per-blend update keep the splat's features in registers, fully
-    // unrolled (0 = any count, from `nfp`).
-    let a = (records, inst, feats, nfp, ox, oy, width, height, out);
-    match nfp / FEAT_BLOCK {
-        1 => tile_kernel::<S, 1>(a),
-        2 => tile_kernel::<S, 2>(a),
-        3 => tile_kernel::<S, 3>(a),
-        4 => tile_kernel::<S, 4>(a),
-        _ => tile_kernel::<S, 0>(a),
-    }
-}
-
-type KernelArgs<'a> = (
-    &'a [f32],
-    &'a [u32],
-    &'a [f32],
-    usize,
-    usize,
-    usize,
-    usize,
-    usize,
-    &'a mut TileOut,
-);
-
-#[inline(always)]
-fn tile_kernel<S: Simd, const NB: usize>(
-    (records, inst, feats, nfp, ox, oy, width, height, out): KernelArgs,
-) {
-    out.wins.wins.clear();
-    out.wins.end.clear();
-    out.acc.clear();
-    out.acc.resize(nfp * TILE_PIXELS, 0.0);
-    // A slice local to this function (its pointer and length stay in
-    // registers: stores through it cannot move them), of a length known at
-    // compile time for a fixed block count.
-    let acc = &mut out.acc[..if NB == 0 { nfp } else { NB * FEAT_BLOCK } * TILE_PIXELS];
-    // A pixel that stopped holds its final T negated in `t`, one outside
-    // the image (or padding) holds 0: either way T ≤ 0, so it takes no more
-    // weight, and an active pixel has T ≥ 1e-4 > 0. Padded rows (see
-    // [`ROW`]).
-    let mut t = [0.0f32; PADDED_PIXELS];
-    // Last-contributor count as f32 (exact below 2²⁴) keeps the lanes uniform.
-    let mut last = [0.0f32; PADDED_PIXELS];
-    for (q, tv) in t.iter_mut().enumerate() {
-        let (x, y) = (q % ROW, q / ROW);
-        if x < TILE && ox + x < width && oy + y < height {
-            *tv = 1.0;
-        }
-    }
-    let mut blends = 0u64;
-    // Pixel coordinates and tile pixel indices per padded offset.
-    let grid = TileGrid::new(ox, oy, |_, p| p as u32);
-    let mut wins = [0u32; WIN_BUF];
-    // The current splat's blends, packed: weight and tile pixel index (as
-    // `u32` bits), one slot per blended pixel (plus room for the last
-    // window's unspecified tail, see [`Simd::compress`]).
-    let mut bw = [0.0f32; MAX_WINS * LANES + LANES];
-    let mut bp = [0.0f32; MAX_WINS * LANES + LANES];
-    let nrec = inst.len();
-    let rec_of = |k: usize| {
-        let r = inst[k] as usize * R_STRIDE;
-        &records[r..r + R_STRIDE]
+    let t2 = Instant::now();
+    let (out, final_t, last, blends, wins) =
+        rasterize(&records, &feats, nfp, &bins, &layout, w, h, rec);
+    PROJ_SCRATCH.with(|c| *c.borrow_mut() = projected);
+    SPLAT_SCRATCH.with(|c| *c.borrow_mut() = splats);
+    let t3 = Instant::now();
+    let saved = Saved {
+        intr: Some(*intr),
+        pose: *pose_cw,
+        num_gaussians: map.len(),
+        layout,
+        ids,
+        bins,
+        records,
+        feats,
+        nfp,
+        final_t,
+        last,
+        blends,
+        wins,
+        timings: ForwardTimings {
+            project: (t1 - t0).as_secs_f64(),
+            bin: (t2 - t1).as_secs_f64(),
+            raster: (t3 - t2).as_secs_f64(),
+        },
     };
-    for k in 0..nrec {
-        // Every 16 splats: stop early once every pixel has finished.
-        if k % 16 == 0 && t.iter().all(|&v| v <= 0.0) {
-            break;
-        }
-        let rec = rec_of(k);
-        let sp = SplatRec::read(rec);
-        let y0 = (rec[R_Y0].to_bits() as usize).max(oy);
-        let y1 = (rec[R_Y1].to_bits() as usize).min(oy + TILE - 1);
-        let span = Span::new(&sp, ox);
-        let row = rec_row(rec);
-        let feat = &feats[row * nfp..(row + 1) * nfp];
-        // Feature rows are in Gaussian order, records in depth order: fetch
-        // a later splat's row now so its cache miss overlaps this splat.
-        // Records were just written by other tasks (not in this core's
-        // cache), and the feature prefetch reads a later one's row.
-        if k + PREFETCH_RECORDS < nrec {
-            prefetch(rec_of(k + PREFETCH_RECORDS));
-        }
-        if k + PREFETCH_AHEAD < nrec {
-            let r = rec_row(rec_of(k + PREFETCH_AHEAD));
-            prefetch(&feats[r * nfp..(r + 1) * nfp]);
-        }
-        // With a compile-time block count the feature row is held in
-        // registers for all of this splat's blends.
-        let mut fr = [[0.0f32; FEAT_BLOCK]; NB];
-        for (b, fb) in fr.iter_mut().enumerate() {
-            fb.copy_from_slice(&feat[b * FEAT_BLOCK..(b + 1) * FEAT_BLOCK]);
-        }
-        let kk = (k + 1) as f32;
-        let nw = windows(&span, &sp, ox, oy, y0, y1, &mut wins);
-        let (one, tmin, zero, kk) = (S::splat(1.0), S::splat(T_MIN), S::zero(), S::splat(kk));
-        // Two passes (disjoint pixels, so the order of the updates changes
-        // nothing): first α and T of every window, a branch-free loop in
-        // which the out-of-order core overlaps the windows' long exp
-        // chains, packing the blended pixels into one list; then one loop
-        // over that list (one unpredictable loop exit per splat instead of
-        // one per window).
-        let mut nb = 0;
-        for &packed in &wins[..nw] {
-            let win = &Win::unpack(packed);
-            let (alpha, _) = alpha_win::<S>(&sp, &win_xy::<S>(&sp, &grid, win));
-            let (qa, qb) = (win.qa, win.qb);
-            let tt = S::load2(&t, qa, qb);
-            // Branch-free lane logic on masks (exact: no arithmetic changes).
-            // α = 0 (skipped) or T ≤ 0 (finished) give w ≤ 0, no hit, and
-            // leave the pixel as it is (for α = 0, T·(1 − 0) = T); a hit
-            // whose new T falls below 1e-4 stops with its T kept, negated.
-            let w = S::mul(alpha, tt);
-            let nt = S::mul(tt, S::sub(one, alpha));
-            let keep = S::ge(nt, tmin);
-            let hit = S::gt(w, zero);
-            let stop = S::andnot(keep, hit);
-            let blend = S::and(hit, keep);
-            let held = S::select(stop, S::neg(tt), tt);
-            S::store2(&mut t, qa, qb, S::select(keep, nt, held));
-            let lr = S::load2(&last, qa, qb);
-            S::store2(&mut last, qa, qb, S::select(blend, kk, lr));
-            let m = S::movemask(blend);
-            S::compress(w, m, &mut bw, nb);
-            S::compress(S::load2(&grid.idx, qa, qb), m, &mut bp, nb);
-            nb += m.count_ones() as usize;
-            // The backward replays only windows that blended a pixel here
-            // (it would find every lane of the others inactive). Nearly all
-            // do, so the branch predicts well; a push per window also
-            // avoids a library call for a short copy per splat.
-            if m != 0 {
-                out.wins.wins.push(packed);
+    Ok((out, saved))
+}
+
+/// Writes the packed record of the splat at `pos` of the projected list
+/// (records are in depth-rank order, the order of [`Bins::inst_splat`]'s
+/// indices, so a tile's records are read in ascending memory order).
+fn pack_record(rec: &mut [f32], pos: u32, s: &Splat) {
+    rec[R_PX] = s.px;
+    rec[R_PY] = s.py;
+    rec[R_QA] = s.conic[0];
+    rec[R_QB] = s.conic[1];
+    rec[R_QC] = s.conic[2];
+    rec[R_O] = s.opacity;
+    rec[R_X0] = f32::from_bits(s.bbox[0]);
+    rec[R_X1] = f32::from_bits(s.bbox[1]);
+    rec[R_Y0] = f32::from_bits(s.bbox[2]);
+    rec[R_Y1] = f32::from_bits(s.bbox[3]);
+    rec[R_ROW] = f32::from_bits(pos);
+    rec[R_TAU..R_IQA + 1].copy_from_slice(&s.span);
+}
+
+/// Features of each projected splat, one padded row of `nfp` per position
+/// in the projected (Gaussian-index) list, so the map is read in order, and
+/// whether any packed colour or semantic logit is non-finite (tested on the
+/// copies, branch-free).
+fn pack_features(
+    map: &GaussianMap,
+    layout: &Layout,
+    ids: &[u32],
+    splats: &[Splat],
+    nfp: usize,
+) -> (Vec<f32>, bool) {
+    // Every row is fully written below (features, then zero padding).
+    let mut feats = pool::take_for_overwrite(splats.len() * nfp);
+    let c = map.num_classes;
+    let nfeat = layout.nfeat;
+    let flags = feats
+        .par_chunks_mut(nfp)
+        .with_min_len(1024)
+        .zip(splats.par_iter().zip(ids.par_iter()))
+        .map(|(f, (s, &id))| {
+            let id = id as usize;
+            let mut bits = 0;
+            if let Some(o) = layout.color {
+                f[o..o + 3].copy_from_slice(&map.colors[3 * id..3 * id + 3]);
+                bits |= img::non_finite_bits(&f[o..o + 3]);
             }
+            if let Some(o) = layout.depth {
+                f[o] = s.z;
+            }
+            if let Some(o) = layout.depth2 {
+                f[o] = s.z * s.z;
+            }
+            if let Some(o) = layout.silhouette {
+                f[o] = 1.0;
+            }
+            if let Some(o) = layout.semantics {
+                copy_short(&mut f[o..o + c], &map.semantics[c * id..c * (id + 1)]);
+                bits |= img::non_finite_bits(&f[o..o + c]);
+            }
+            // The layout's features are exactly 0..nfeat.
+            fill_short(&mut f[nfeat..], 0.0);
+            bits
+        })
+        .reduce(|| 0, |a, b| a | b);
+    (feats, flags & img::NON_FINITE != 0)
+}
+
+/// Tiles per raster task: a run of tiles along one tile row, small enough
+/// that the last task leaves little idle time, large enough that the
+/// per-task row slices stay cheap.
+const TASK_TILES: usize = 8;
+
+/// One raster task: tiles `tx0..tx1` of tile row `ty`, and its own pixel
+/// columns of that row's pixel rows in every plane (so tasks write disjoint
+/// memory and nothing depends on the thread count).
+struct Task<'a> {
+    ty: usize,
+    tx0: usize,
+    tx1: usize,
+    /// `rows[plane * ny + ly]`: plane 0 is the final transmittance, plane
+    /// `1 + i` output channel `i`; `ny` is the tile row's pixel row count.
+    rows: Vec<&'a mut [f32]>,
+    last: Vec<&'a mut [u32]>,
+    /// A previous frame's window lists, one per tile of the task while they
+    /// last, whose capacity the task's tiles reuse.
+    old_wins: Vec<TileWins>,
+}
+
+/// Splits every pixel row of `plane` (`w` wide) at the task column cuts and
+/// hands each piece to `put(task index, piece)`.
+fn split_rows<'a, T>(
+    plane: &'a mut [T],
+    w: usize,
+    tasks_x: usize,
+    mut put: impl FnMut(usize, &'a mut [T]),
+) {
+    for (y, row) in plane.chunks_mut(w).enumerate() {
+        let mut rest = row;
+        for k in 0..tasks_x {
+            let n = (TASK_TILES * TILE).min(rest.len());
+            let (a, b) = std::mem::take(&mut rest).split_at_mut(n);
+            put((y / TILE) * tasks_x + k, a);
+            rest = b;
         }
-        out.wins.end.push(out.wins.wins.len() as u32);
-        blends += nb as u64;
-        // Per blended pixel, its channels are contiguous: a few full vectors
-        // per blend instead of one mostly idle lane vector per channel
-        // (splats are small, so most lanes of a window are off). Blended
-        // pixels are inside the tile (padding has T = 0).
-        for (&w, &pb) in bw[..nb].iter().zip(&bp[..nb]) {
-            // Always below TILE_PIXELS; the mask lets the compiler see it.
-            let p = pb.to_bits() as usize & (TILE_PIXELS - 1);
-            if NB == 0 {
-                axpy_blocks(&mut acc[p * nfp..(p + 1) * nfp], w, feat);
-            } else {
-                let a = &mut acc[p * NB * FEAT_BLOCK..(p + 1) * NB * FEAT_BLOCK];
-                for (ab, fb) in a.chunks_exact_mut(FEAT_BLOCK).zip(&fr) {
-                    for j in 0..FEAT_BLOCK {
-                        ab[j] += w * fb[j];
+    }
+}
+
+/// Composites every tile and writes each finished tile straight into the
+/// requested images, the final transmittance and the last-contributor map
+/// (while its accumulator is still in cache), in parallel over fixed runs
+/// of tiles, one reused tile buffer per worker. Returns the images, final T,
+/// last contributor and the blend count. `rec` holds a previous frame's
+/// buffers to reuse (its last-contributor map and window lists).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn rasterize(
+    records: &[f32],
+    feats: &[f32],
+    nfp: usize,
+    bins: &Bins,
+    layout: &Layout,
+    w: usize,
+    h: usize,
+    rec: Recycled,
+) -> (RenderOutput, Vec<f32>, Vec<u32>, u64, Vec<TileWins>) {
+    // Every pixel of these is written by its tile below.
+    let mk = |off: Option<usize>, k: usize| {
+        off.map(|o| {
+            let data = pool::take_for_overwrite(w * h * k);
+            (
+                o,
+                Image {
+                    width: w,
+                    height: h,
+                    channels: k,
+                    data,
+                },
+            )
+        })
+    };
+    let mut imgs = [
+        mk(layout.color, 3),
+        mk(layout.depth, 1),
+        mk(layout.depth2, 1),
+        mk(layout.silhouette, 1),
+        mk(layout.semantics, layout.num_classes),
+    ];
+    let mut final_t = pool::take_for_overwrite(w * h);
+    // Every pixel of it is written by its tile below.
+    let mut last = pool::reuse_for_overwrite(rec.last, w * h);
+    let mut old_wins = rec.wins.into_iter();
+    let (tiles_x, tiles_y) = (bins.tiles_x, bins.tiles_y);
+    let tasks_x = tiles_x.div_ceil(TASK_TILES);
+    // Row slices per task: final T and every image channel, per pixel row.
+    let planes = 1 + imgs
+        .iter()
+        .flatten()
+        .map(|(_, im)| im.channels)
+        .sum::<usize>();
+    let mut tasks: Vec<Task> = (0..tiles_y * tasks_x)
+        .map(|i| {
+            let tx0 = (i % tasks_x) * TASK_TILES;
+            Task {
+                ty: i / tasks_x,
+                tx0,
+                tx1: (tx0 + TASK_TILES).min(tiles_x),
+                rows: Vec::with_capacity(planes * TILE),
+                last: Vec::with_capacity(TILE),
+                old_wins: (&mut old_wins)
+                    .take(TASK_TILES.min(tiles_x - tx0))
+                    .collect(),
+            }
+        })
+        .collect();
+    // Feature channel of each output plane, in `Task::rows` order.
+    let mut chans = Vec::new();
+    split_rows(&mut final_t, w, tasks_x, |k, r| tasks[k].rows.push(r));
+    for (o, img) in imgs.iter_mut().flatten() {
+        for (c, plane) in img.data.chunks_mut(w * h).enumerate() {
+            chans.push(*o + c);
+            split_rows(plane, w, tasks_x, |k, r| tasks[k].rows.push(r));
+        }
+    }
+    split_rows(&mut last, w, tasks_x, |k, r| tasks[k].last.push(r));
+    // Per task (tasks are in tile order): blends and each tile's windows.
+    let per_task: Vec<(u64, Vec<TileWins>)> = tasks
+        .into_par_iter()
+        .with_max_len(1)
+        .map_init(TileOut::default, |to, mut task| {
+            let oy = task.ty * TILE;
+            let ny = TILE.min(h - oy);
+            let mut blends = 0u64;
+            let mut wins = Vec::with_capacity(task.tx1 - task.tx0);
+            let mut old = std::mem::take(&mut task.old_wins).into_iter();
+            // Lengths of the last tile's window lists.
+            let (mut nw, mut ne) = (0, 0);
+            for tx in task.tx0..task.tx1 {
+                // This tile's window lists: a previous frame's buffers, or
+                // ones as large as the last tile's.
+                to.wins = old.next().unwrap_or_else(|| TileWins {
+                    wins: Vec::with_capacity(nw),
+                    end: Vec::with_capacity(ne),
+                });
+                let t = task.ty * tiles_x + tx;
+                let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
+                let ox = tx * TILE;
+                // The tile's pixels in the output planes are written right
+                // after it is composited: start fetching those lines now
+                // (into L2), so the write-out does not wait on memory.
+                let lx = (tx - task.tx0) * TILE;
+                let nx = TILE.min(w - ox);
+                for r in &task.rows {
+                    prefetch_l2(&r[lx..lx + nx]);
+                }
+                for r in &task.last {
+                    prefetch_l2(&r[lx..lx + nx]);
+                }
+                let inp = TileIn {
+                    records,
+                    inst: &bins.inst_splat[a..b],
+                    feats,
+                    nfp,
+                    ox,
+                    oy,
+                    width: w,
+                    height: h,
+                };
+                forward_tile::run(&inp, to);
+                blends += to.blends;
+                // Hand the tile's windows over without copying them.
+                (nw, ne) = (to.wins.wins.len(), to.wins.end.len());
+                wins.push(std::mem::take(&mut to.wins));
+                for ly in 0..ny {
+                    let src = ly * TILE;
+                    copy_short(&mut task.rows[ly][lx..lx + nx], &to.t[src..src + nx]);
+                    copy_short(&mut task.last[ly][lx..lx + nx], &to.last[src..src + nx]);
+                    // Pixel-major accumulator to planar rows, one channel at
+                    // a time (contiguous stores, loads from the cached tile).
+                    let px = &to.acc[src * nfp..(src + nx) * nfp];
+                    for (i, &ch) in chans.iter().enumerate() {
+                        let dst = &mut task.rows[(i + 1) * ny + ly][lx..lx + nx];
+                        for (v, p) in dst.iter_mut().zip(px.chunks_exact(nfp)) {
+                            *v = p[ch];
+                        }
                     }
                 }
             }
-        }
-    }
-    let t_out = &mut out.t;
-    let last_out = &mut out.last;
-    t_out.clear();
-    t_out.resize(TILE_PIXELS, 0.0);
-    last_out.clear();
-    last_out.resize(TILE_PIXELS, 0);
-    for p in 0..TILE_PIXELS {
-        let q = (p / TILE) * ROW + p % TILE;
-        t_out[p] = t[q].abs();
-        last_out[p] = last[q] as u32;
-    }
-    // Outside-image pixels report T = 1 (nothing rendered there).
-    for (p, tv) in t_out.iter_mut().enumerate() {
-        if ox + p % TILE >= width || oy + p / TILE >= height {
-            *tv = 1.0;
-        }
-    }
-    out.blends = blends;
-}
-
-/// A hand-made tile of 40 overlapping splats (records, feature rows, `nfp`)
-/// for the tests that compare kernel builds bit for bit.
-#[cfg(test)]
-pub(crate) fn test_tile(nfeat: usize) -> (Vec<f32>, Vec<f32>, usize) {
-    let nfp = padded(nfeat);
-    let mut recs = Vec::new();
-    let mut feats = vec![0.0f32; 40 * nfp];
-    for k in 0..40 {
-        let f = k as f32;
-        let mut r = vec![0.0f32; R_STRIDE];
-        r[R_PX] = 3.0 + (f * 1.37) % 12.0;
-        r[R_PY] = 2.0 + (f * 2.11) % 13.0;
-        r[R_QA] = 0.2 + 0.01 * f;
-        r[R_QB] = 0.03 * ((k % 5) as f32 - 2.0);
-        r[R_QC] = 0.3 - 0.004 * f;
-        r[R_O] = 0.3 + 0.017 * f;
-        let int = |v: f32| f32::from_bits(v as u32);
-        r[R_X0] = int((r[R_PX] - 6.0).ceil().max(0.0));
-        r[R_X1] = int((r[R_PX] + 6.0).floor().min(15.0));
-        r[R_Y0] = int((r[R_PY] - 6.0).ceil().max(0.0));
-        r[R_Y1] = int((r[R_PY] + 6.0).floor().min(15.0));
-        let sc = super::window::span_consts(r[R_QA], r[R_QB], r[R_QC], r[R_O]);
-        r[R_TAU..R_IQA + 1].copy_from_slice(&sc);
-        // Ranks in reverse so the feature lookup is exercised.
-        let rank = 39 - k;
-        r[R_ROW] = f32::from_bits(rank as u32);
-        for j in 0..nfeat {
-            feats[rank * nfp + j] = 0.1 * (j as f32 + f);
-        }
-        recs.extend(r);
-    }
-    (recs, feats, nfp)
+            (blends, wins)
+        })
+        .collect();
+    let blends = per_task.iter().map(|p| p.0).sum();
+    let wins = per_task.into_iter().flat_map(|p| p.1).collect();
+    let [color, depth, depth2, silhouette, semantics] = imgs.map(|v| v.map(|(_, img)| img));
+    let out = RenderOutput {
+        color,
+        depth,
+        depth2,
+        silhouette,
+        semantics,
+    };
+    (out, final_t, last, blends, wins)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::map::{GaussianMap, ScaleKind};
+    use crate::render::{RenderRequest, render};
+    use crate::{Intrinsics, Pose};
 
-    /// The AVX2 build and the baseline build of the tile kernel give the
-    /// same bits (no FMA contraction in either).
+    /// The banded writer gives the same bits as compositing each tile on its
+    /// own and copying it out pixel by pixel, for partial tiles, several
+    /// tasks per tile row and one or two threads.
     #[test]
-    #[cfg(target_arch = "x86_64")]
-    fn avx2_path_matches_baseline_bits() {
-        if !std::is_x86_feature_detected!("avx2") {
-            return;
+    fn banded_write_matches_per_tile_reference() {
+        let (w, h) = (150usize, 37usize);
+        let k = Intrinsics::new(90.0, 90.0, 74.5, 18.0, w, h).unwrap();
+        let mut m = GaussianMap::new(ScaleKind::Isotropic, 3);
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut rnd = || rng.random::<f32>();
+        for _ in 0..400 {
+            let z = 1.0 + 2.0 * rnd();
+            let (x, y) = ((rnd() - 0.5) * 1.8 * z, (rnd() - 0.5) * 0.5 * z);
+            let sem = [rnd(), -rnd(), 2.0 * rnd()];
+            let col = [rnd(), rnd(), rnd()];
+            m.push(
+                [x, y, z],
+                &[-3.5 + rnd()],
+                [1.0, 0.0, 0.0, 0.0],
+                2.0 * rnd(),
+                col,
+                &sem,
+                0,
+            )
+            .unwrap();
         }
-        for nfeat in [5, 22, 40] {
-            let (recs, feats, nfp) = test_tile(nfeat);
-            let mut a = TileOut::default();
-            let inst: Vec<u32> = (0..(recs.len() / R_STRIDE) as u32).collect();
-            render_tile_impl::<simd::Portable>(&recs, &inst, &feats, nfp, 0, 0, 16, 14, &mut a);
-            let mut b = TileOut::default();
-            // SAFETY: AVX2 checked above.
-            unsafe { render_tile_avx2(&recs, &inst, &feats, nfp, 0, 0, 16, 14, &mut b) };
-            assert_eq!(a.acc, b.acc);
-            assert_eq!(a.t, b.t);
-            assert_eq!(a.last, b.last);
-            assert!(a.last.iter().any(|&v| v > 10));
+        let run = |n: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap();
+            pool.install(|| render(&m, &k, &Pose::IDENTITY, &RenderRequest::ALL).unwrap())
+        };
+        let (out, saved) = run(2);
+        let (out1, saved1) = run(1);
+        let bins = &saved.bins;
+        assert!(bins.tiles_x > TASK_TILES && h % TILE != 0);
+        let l = &saved.layout;
+        let imgs = [
+            (l.color, &out.color, &out1.color),
+            (l.depth, &out.depth, &out1.depth),
+            (l.depth2, &out.depth2, &out1.depth2),
+            (l.silhouette, &out.silhouette, &out1.silhouette),
+            (l.semantics, &out.semantics, &out1.semantics),
+        ];
+        let mut blends = 0;
+        let mut to = TileOut::default();
+        for t in 0..bins.tiles_x * bins.tiles_y {
+            let (ox, oy) = ((t % bins.tiles_x) * TILE, (t / bins.tiles_x) * TILE);
+            let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
+            let inst = &bins.inst_splat[a..b];
+            let inp = TileIn {
+                records: &saved.records,
+                inst,
+                feats: &saved.feats,
+                nfp: saved.nfp,
+                ox,
+                oy,
+                width: w,
+                height: h,
+            };
+            forward_tile::run(&inp, &mut to);
+            blends += to.blends;
+            for p in 0..TILE * TILE {
+                let (x, y) = (ox + p % TILE, oy + p / TILE);
+                if x >= w || y >= h {
+                    continue;
+                }
+                let q = y * w + x;
+                assert_eq!(saved.final_t[q].to_bits(), to.t[p].to_bits());
+                assert_eq!(saved.last[q], to.last[p]);
+                for (off, img, img1) in imgs {
+                    let (Some(o), Some(img), Some(img1)) = (off, img, img1) else {
+                        panic!("every image was requested");
+                    };
+                    for c in 0..img.channels {
+                        let v = to.acc[p * saved.nfp + o + c].to_bits();
+                        assert_eq!(img.get(c, x, y).to_bits(), v, "tile {t} pixel {p}");
+                        assert_eq!(img1.get(c, x, y).to_bits(), v);
+                    }
+                }
+            }
+        }
+        assert_eq!(saved.blends, blends);
+        assert_eq!(saved1.blends, blends);
+        assert!(blends > 1000);
+        assert_eq!(saved.last, saved1.last);
+    }
+
+    /// The index buffers a dropped `Saved` hands to the next render (ids,
+    /// bins, last contributor, window lists) never show in its results:
+    /// a render after one of a bigger scene and image, and after one of a
+    /// smaller, give the same bits, backward included.
+    #[test]
+    fn recycled_index_buffers_never_leak_into_results() {
+        use crate::render::{GradRequest, ImageGrads, render_backward};
+        use rand::{Rng, SeedableRng};
+        let scene = |w: usize, h: usize, n: usize, seed: u64| {
+            let k = Intrinsics::new(
+                0.8 * w as f32,
+                0.8 * w as f32,
+                w as f32 / 2.0,
+                h as f32 / 2.0,
+                w,
+                h,
+            )
+            .unwrap();
+            let mut m = GaussianMap::new(ScaleKind::Isotropic, 2);
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let mut rnd = || rng.random::<f32>();
+            for _ in 0..n {
+                let z = 1.0 + 3.0 * rnd();
+                let (x, y) = ((rnd() - 0.5) * z, (rnd() - 0.5) * 0.8 * z);
+                let (col, sem) = ([rnd(), rnd(), rnd()], [rnd(), -rnd()]);
+                m.push(
+                    [x, y, z],
+                    &[-4.0 + rnd()],
+                    [1.0, 0.0, 0.0, 0.0],
+                    2.0 * rnd() - 1.0,
+                    col,
+                    &sem,
+                    0,
+                )
+                .unwrap();
+            }
+            (m, k)
+        };
+        let (big, kb) = scene(200, 150, 6000, 1);
+        let (small, ks) = scene(40, 30, 50, 2);
+        let (m, k) = scene(120, 90, 1500, 3);
+        let want = GradRequest {
+            params: true,
+            pose: true,
+        };
+        let run = || {
+            let (out, saved) = render(&m, &k, &Pose::IDENTITY, &RenderRequest::ALL).unwrap();
+            let g = ImageGrads {
+                color: out.color.clone(),
+                semantics: out.semantics.clone(),
+                depth: out.depth.clone(),
+                ..Default::default()
+            };
+            let gr = render_backward(&m, &k, &Pose::IDENTITY, &saved, &g, want).unwrap();
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let p = gr.params.unwrap();
+            (
+                [&out.color, &out.depth, &out.semantics].map(|i| bits(&i.as_ref().unwrap().data)),
+                [
+                    bits(&p.means),
+                    bits(&p.colors),
+                    bits(&p.semantics),
+                    bits(&saved.final_t),
+                ],
+                saved.last.clone(),
+                gr.pose.unwrap().map(f64::to_bits),
+            )
+        };
+        let mut results = Vec::new();
+        for (other, ko) in [(&big, &kb), (&small, &ks), (&big, &kb)] {
+            // The other scene's buffers are recycled when its `Saved` drops.
+            drop(render(other, ko, &Pose::IDENTITY, &RenderRequest::ALL).unwrap());
+            results.push(run());
+        }
+        assert!(results[0].2.iter().any(|&l| l > 0), "nothing blended");
+        assert!(results.windows(2).all(|r| r[0] == r[1]));
+    }
+
+    /// Buffers recycled through the pool (here: NaN-filled ones of every
+    /// size a render and backward ask for) never show in the results: each
+    /// is fully overwritten or zero-filled. Sizes are above the pool's
+    /// minimum so they really are recycled.
+    #[test]
+    fn recycled_buffers_never_leak_into_results() {
+        use crate::render::{GradRequest, ImageGrads, render_backward};
+        let (w, h) = (320usize, 240usize);
+        let k = Intrinsics::new(250.0, 250.0, 159.5, 119.5, w, h).unwrap();
+        let mut m = GaussianMap::new(ScaleKind::Isotropic, 3);
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let mut rnd = || rng.random::<f32>();
+        // 70k Gaussians: even the one-float-per-Gaussian groups are pooled.
+        for i in 0..70_000 {
+            // Every 50th behind the camera (culled: its gradients are zeros).
+            let z = if i % 50 == 7 { -1.0 } else { 1.0 + 3.0 * rnd() };
+            let (x, y) = ((rnd() - 0.5) * 1.3 * z, (rnd() - 0.5) * z);
+            m.push(
+                [x, y, z],
+                &[-5.0 + rnd()],
+                [1.0, 0.0, 0.0, 0.0],
+                2.0 * rnd() - 1.0,
+                [rnd(), rnd(), rnd()],
+                &[rnd(), -rnd(), rnd()],
+                0,
+            )
+            .unwrap();
+        }
+        let want = GradRequest {
+            params: true,
+            pose: true,
+        };
+        let run = || {
+            let (out, saved) = render(&m, &k, &Pose::IDENTITY, &RenderRequest::ALL).unwrap();
+            let up = |o: &Option<crate::img::Image>| {
+                o.as_ref().map(|im| {
+                    let mut g = im.clone();
+                    for (i, v) in g.data.iter_mut().enumerate() {
+                        *v = ((i % 11) as f32 - 5.0) * 0.02;
+                    }
+                    g
+                })
+            };
+            let g = ImageGrads {
+                color: up(&out.color),
+                depth: up(&out.depth),
+                depth2: up(&out.depth2),
+                silhouette: up(&out.silhouette),
+                semantics: up(&out.semantics),
+            };
+            let gr = render_backward(&m, &k, &Pose::IDENTITY, &saved, &g, want).unwrap();
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let imgs = [
+                &out.color,
+                &out.depth,
+                &out.depth2,
+                &out.silhouette,
+                &out.semantics,
+            ];
+            let mut all: Vec<Vec<u32>> = imgs
+                .iter()
+                .map(|i| bits(&i.as_ref().unwrap().data))
+                .collect();
+            all.push(bits(&saved.final_t));
+            // And with only the colour gradient given: the other feature
+            // groups must come out as zeros.
+            let g_col = ImageGrads {
+                color: g.color.clone(),
+                ..Default::default()
+            };
+            let gr_col = render_backward(&m, &k, &Pose::IDENTITY, &saved, &g_col, want).unwrap();
+            for p in [gr.params.as_ref().unwrap(), gr_col.params.as_ref().unwrap()] {
+                for v in [
+                    &p.means,
+                    &p.log_scales,
+                    &p.quats,
+                    &p.opacity_logits,
+                    &p.colors,
+                    &p.semantics,
+                ] {
+                    all.push(bits(v));
+                }
+            }
+            let sizes = [saved.records.len(), saved.feats.len()];
+            (all, gr.pose.unwrap().map(f64::to_bits), sizes)
+        };
+        let (first, pose, [nrec, nfeat]) = run();
+        let mut sizes: Vec<usize> = first.iter().map(|v| v.len()).collect();
+        sizes.extend([nrec, nfeat]);
+        assert!(sizes.iter().all(|&n| n >= 1 << 16), "{sizes:?}");
+        assert!(first[0].iter().any(|&b| b != 0), "nothing rendered");
+        for _ in 0..2 {
+            for &n in &sizes {
+                pool::give(vec![f32::NAN; n]);
+            }
+            let (again, pose2, _) = run();
+            assert_eq!(first, again);
+            assert_eq!(pose, pose2);
         }
     }
 }

@@ -1,42 +1,40 @@
 //! The CPU tile rasterizer for 3D Gaussians: forward compositing and its
-//! analytic backward (SPEC §3). This is the reference every other backend is
-//! checked against.
+//! analytic backward (docs/CONVENTIONS.md §3). This is the reference every
+//! other backend is checked against.
 //!
-//! Pipeline: `project` (EWA, guard band, dilation) → `bin` (16×16 tiles,
-//! total depth order) → `forward` (front-to-back compositing) and, in
-//! reverse, `backward`.
+//! Stages, each a driver over a per-tile (or per-splat) kernel:
+//! - forward ([`forward`]): `project` (EWA, guard band, dilation) → `bin`
+//!   (16×16 tiles, total depth order, packed records) → [`forward_tile`]
+//!   (front-to-back compositing of one tile);
+//! - backward ([`backward`]): [`backward_tile`] (the compositing backward of
+//!   one tile) → `reduce` (fixed-order sums per Gaussian, projection
+//!   backward).
+//!
+//! Shared data layouts live in `layout`, the splat/window geometry both
+//! kernels use in `window`, small memory helpers in `mem`.
 
 mod backward;
+mod backward_tile;
 mod bin;
 mod forward;
-mod grad;
+mod forward_tile;
+mod layout;
+mod mem;
 mod project;
-mod raster;
 mod reduce;
 mod simd;
 mod window;
 
-pub use bin::TILE;
+pub use layout::TILE;
 pub use project::{DILATION, GUARD, NEAR};
 
 use crate::geom::{Intrinsics, Pose};
-use crate::img::{self, Image};
+use crate::img::Image;
 use crate::map::{GaussianMap, MapGrads};
 use crate::{Error, Result, pool};
 use bin::Bins;
-use forward::{
-    R_IQA, R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_ROW, R_STRIDE, R_TAU, R_X0, R_X1, R_Y0, R_Y1,
-};
-use project::{Cam, Splat};
-use rayon::prelude::*;
-use std::time::Instant;
-
-thread_local! {
-    static PROJ_SCRATCH: std::cell::RefCell<Vec<Option<Splat>>> =
-        const { std::cell::RefCell::new(Vec::new()) };
-    static SPLAT_SCRATCH: std::cell::RefCell<Vec<Splat>> =
-        const { std::cell::RefCell::new(Vec::new()) };
-}
+use layout::Layout;
+use window::TileWins;
 
 /// Which output images to produce. Work scales with what is requested.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -111,41 +109,6 @@ pub struct Gradients {
     pub pose: Option<[f64; 6]>,
 }
 
-/// Where each requested output lives among a splat record's features.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub(crate) struct Layout {
-    pub color: Option<usize>,
-    pub depth: Option<usize>,
-    pub depth2: Option<usize>,
-    pub silhouette: Option<usize>,
-    pub semantics: Option<usize>,
-    pub num_classes: usize,
-    pub nfeat: usize,
-}
-
-impl Layout {
-    fn new(req: &RenderRequest, num_classes: usize) -> Self {
-        let mut l = Layout {
-            num_classes,
-            ..Default::default()
-        };
-        let mut n = 0;
-        let mut take = |on: bool, k: usize| {
-            on.then(|| {
-                n += k;
-                n - k
-            })
-        };
-        l.color = take(req.color, 3);
-        l.depth = take(req.depth, 1);
-        l.depth2 = take(req.depth2, 1);
-        l.silhouette = take(req.silhouette, 1);
-        l.semantics = take(req.semantics, num_classes);
-        l.nfeat = n;
-        l
-    }
-}
-
 /// Wall-clock seconds spent in each forward stage (for profiling).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ForwardTimings {
@@ -170,7 +133,7 @@ pub struct Saved {
     /// Gaussian index of each projected (not culled) splat, ascending.
     pub(crate) ids: Vec<u32>,
     pub(crate) bins: Bins,
-    /// Per-splat records in depth-rank order, [`forward::R_STRIDE`] floats
+    /// Per-splat records in depth-rank order, [`layout::R_STRIDE`] floats
     /// each (tile instances index them through `bins.inst_splat`).
     pub(crate) records: Vec<f32>,
     /// Features of each projected splat (same order as `ids`), `nfp` floats each
@@ -181,7 +144,7 @@ pub struct Saved {
     pub(crate) last: Vec<u32>,
     pub(crate) blends: u64,
     /// Per tile, the pixel windows in which the forward blended, per splat.
-    pub(crate) wins: Vec<forward::TileWins>,
+    pub(crate) wins: Vec<TileWins>,
     pub(crate) timings: ForwardTimings,
 }
 
@@ -212,10 +175,10 @@ pub(crate) struct Recycled {
     pub ids: Vec<u32>,
     pub bins: Bins,
     pub last: Vec<u32>,
-    pub wins: Vec<forward::TileWins>,
+    pub wins: Vec<TileWins>,
 }
 
-static RECYCLED: std::sync::Mutex<Option<Recycled>> = std::sync::Mutex::new(None);
+pub(crate) static RECYCLED: std::sync::Mutex<Option<Recycled>> = std::sync::Mutex::new(None);
 
 impl Saved {
     /// Number of Gaussian–pixel blends the forward performed.
@@ -270,119 +233,8 @@ pub fn render(
     pose_cw: &Pose,
     request: &RenderRequest,
 ) -> Result<(RenderOutput, Saved)> {
-    // The map's values are checked in the passes that read them anyway,
-    // so it is not scanned separately (22 MB at 640×480 with 200k Gaussians
-    // and C = 16): the geometry of each chunk right before it is projected
-    // (projection must not see NaN), the colours and semantic logits of the
-    // visible splats as they are packed and of the culled ones in the
-    // compaction.
     check_inputs(map, intr, pose_cw)?;
-    let t0 = Instant::now();
-    let cam = Cam::new(intr, pose_cw);
-    let layout = Layout::new(request, map.num_classes);
-    let (want_col, want_sem) = (layout.color.is_some(), layout.semantics.is_some());
-    let features_bad = |id: usize| map.features_bad(id, want_col, want_sem);
-    // Scratch reused across frames on this thread (fresh multi-MB vectors
-    // cost more in page faults than the projection itself).
-    let mut projected = PROJ_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
-    let mut splats = SPLAT_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
-    // Every entry is overwritten below; only growth writes anything here.
-    projected.resize(map.len(), None);
-    // Projection, and the survivors counted per fixed chunk while the chunk
-    // is still in cache.
-    const PCHUNK: usize = 1024;
-    let (counts, geometry_bad): (Vec<usize>, Vec<bool>) = projected
-        .par_chunks_mut(PCHUNK)
-        .enumerate()
-        .map(|(j, out)| {
-            if map.geometry_bad(j * PCHUNK..j * PCHUNK + out.len()) {
-                out.fill(None);
-                return (0, true);
-            }
-            project::project_chunk(map, j * PCHUNK, &cam, out);
-            (out.iter().filter(|s| s.is_some()).count(), false)
-        })
-        .unzip();
-    if geometry_bad.iter().any(|&b| b) {
-        return Err(map_error(map));
-    }
-    let mut rec = RECYCLED
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
-        .take()
-        .unwrap_or_default();
-    // Compaction in one parallel pass over the same chunks: each lists its
-    // survivors (Gaussian order) and their splats in its own stretch of
-    // `ids` and `splats`, so every entry of both is written.
-    let nids = counts.iter().sum();
-    let mut ids = pool::reuse_for_overwrite(std::mem::take(&mut rec.ids), nids);
-    splats = pool::reuse_for_overwrite(splats, nids);
-    let culled_bad = split_lens(&mut ids, counts.iter().copied())
-        .into_par_iter()
-        .zip(split_lens(&mut splats, counts.iter().copied()))
-        .zip(projected.par_chunks(PCHUNK))
-        .enumerate()
-        .map(|(j, ((oi, os), ch))| {
-            let kept = (ch.iter().enumerate()).filter_map(|(i, s)| s.map(|s| (i, s)));
-            for ((o, d), (i, s)) in oi.iter_mut().zip(os.iter_mut()).zip(kept) {
-                *o = (j * PCHUNK + i) as u32;
-                *d = s;
-            }
-            // The culled Gaussians' colours and semantic logits.
-            (ch.iter().enumerate())
-                .filter(|(_, s)| s.is_none())
-                .fold(false, |f, (i, _)| f | features_bad(j * PCHUNK + i))
-        })
-        .reduce(|| false, |a, b| a | b);
-    // Groups the request does not render are not read at all: scanned.
-    let unread = |want: bool, v: &[f32]| !want && img::first_non_finite(v).is_some();
-    let bad = culled_bad || unread(want_col, &map.colors) || unread(want_sem, &map.semantics);
-    let t1 = Instant::now();
-    let (w, h) = (intr.width, intr.height);
-    let mut bins = std::mem::take(&mut rec.bins);
-    // Every float of every record is written by the binning.
-    let mut records = pool::take_for_overwrite(splats.len() * R_STRIDE);
-    bin::bin_into(
-        &splats,
-        w,
-        h,
-        &mut bins,
-        &mut records,
-        R_STRIDE,
-        pack_record,
-    );
-    let nfp = forward::padded(layout.nfeat);
-    let (feats, packed_bad) = pack_features(map, &layout, &ids, &splats, nfp);
-    if bad || packed_bad {
-        return Err(map_error(map));
-    }
-    let t2 = Instant::now();
-    let (out, final_t, last, blends, wins) =
-        raster::rasterize(&records, &feats, nfp, &bins, &layout, w, h, rec);
-    PROJ_SCRATCH.with(|c| *c.borrow_mut() = projected);
-    SPLAT_SCRATCH.with(|c| *c.borrow_mut() = splats);
-    let t3 = Instant::now();
-    let saved = Saved {
-        intr: Some(*intr),
-        pose: *pose_cw,
-        num_gaussians: map.len(),
-        layout,
-        ids,
-        bins,
-        records,
-        feats,
-        nfp,
-        final_t,
-        last,
-        blends,
-        wins,
-        timings: ForwardTimings {
-            project: (t1 - t0).as_secs_f64(),
-            bin: (t2 - t1).as_secs_f64(),
-            raster: (t3 - t2).as_secs_f64(),
-        },
-    };
-    Ok((out, saved))
+    forward::forward(map, intr, pose_cw, request)
 }
 
 /// The error [`GaussianMap::validate`] gives for `map`, for a map found
@@ -392,86 +244,6 @@ pub(crate) fn map_error(map: &GaussianMap) -> Error {
     map.validate()
         .err()
         .unwrap_or_else(|| Error::invalid("gaussian map", "invalid values"))
-}
-
-/// `v` cut into consecutive pieces of the given lengths (which must sum to
-/// at most `v.len()`): disjoint slices for parallel tasks that each write
-/// their own stretch.
-pub(crate) fn split_lens<T>(v: &mut [T], lens: impl IntoIterator<Item = usize>) -> Vec<&mut [T]> {
-    let lens = lens.into_iter();
-    let mut parts = Vec::with_capacity(lens.size_hint().0);
-    let mut rest = v;
-    for n in lens {
-        let (a, b) = std::mem::take(&mut rest).split_at_mut(n);
-        parts.push(a);
-        rest = b;
-    }
-    parts
-}
-
-/// Writes the packed record of the splat at `pos` of the projected list
-/// (records are in depth-rank order, the order of [`Bins::inst_splat`]'s
-/// indices, so a tile's records are read in ascending memory order).
-fn pack_record(rec: &mut [f32], pos: u32, s: &Splat) {
-    rec[R_PX] = s.px;
-    rec[R_PY] = s.py;
-    rec[R_QA] = s.conic[0];
-    rec[R_QB] = s.conic[1];
-    rec[R_QC] = s.conic[2];
-    rec[R_O] = s.opacity;
-    rec[R_X0] = f32::from_bits(s.bbox[0]);
-    rec[R_X1] = f32::from_bits(s.bbox[1]);
-    rec[R_Y0] = f32::from_bits(s.bbox[2]);
-    rec[R_Y1] = f32::from_bits(s.bbox[3]);
-    rec[R_ROW] = f32::from_bits(pos);
-    rec[R_TAU..R_IQA + 1].copy_from_slice(&s.span);
-}
-
-/// Features of each projected splat, one padded row of `nfp` per position
-/// in the projected (Gaussian-index) list, so the map is read in order, and
-/// whether any packed colour or semantic logit is non-finite (tested on the
-/// copies, branch-free).
-fn pack_features(
-    map: &GaussianMap,
-    layout: &Layout,
-    ids: &[u32],
-    splats: &[Splat],
-    nfp: usize,
-) -> (Vec<f32>, bool) {
-    // Every row is fully written below (features, then zero padding).
-    let mut feats = pool::take_for_overwrite(splats.len() * nfp);
-    let c = map.num_classes;
-    let nfeat = layout.nfeat;
-    let flags = feats
-        .par_chunks_mut(nfp)
-        .with_min_len(1024)
-        .zip(splats.par_iter().zip(ids.par_iter()))
-        .map(|(f, (s, &id))| {
-            let id = id as usize;
-            let mut bits = 0;
-            if let Some(o) = layout.color {
-                f[o..o + 3].copy_from_slice(&map.colors[3 * id..3 * id + 3]);
-                bits |= img::non_finite_bits(&f[o..o + 3]);
-            }
-            if let Some(o) = layout.depth {
-                f[o] = s.z;
-            }
-            if let Some(o) = layout.depth2 {
-                f[o] = s.z * s.z;
-            }
-            if let Some(o) = layout.silhouette {
-                f[o] = 1.0;
-            }
-            if let Some(o) = layout.semantics {
-                forward::copy_short(&mut f[o..o + c], &map.semantics[c * id..c * (id + 1)]);
-                bits |= img::non_finite_bits(&f[o..o + c]);
-            }
-            // The layout's features are exactly 0..nfeat.
-            forward::fill_short(&mut f[nfeat..], 0.0);
-            bits
-        })
-        .reduce(|| 0, |a, b| a | b);
-    (feats, flags & img::NON_FINITE != 0)
 }
 
 /// Wall-clock seconds of the backward stages (for profiling).
@@ -521,5 +293,5 @@ pub fn render_backward_timed(
             "`saved` comes from a render with another map size, camera or pose",
         ));
     }
-    grad::backward(map, intr, pose_cw, saved, grads, want)
+    backward::backward(map, intr, pose_cw, saved, grads, want)
 }

@@ -5,10 +5,9 @@
 //! order), so no per-splat intermediate goes through memory. The pose
 //! gradient is the f64 sum of the per-splat contributions in that order.
 
-use super::Layout;
-use super::backward::{G_FEAT, G_O, G_PX, G_PY, G_QA, G_QB, G_QC};
 use super::bin::Bins;
-use super::forward;
+use super::layout::{G_FEAT, G_O, G_PX, G_PY, G_QA, G_QB, G_QC, Layout};
+use super::mem::{self, PREFETCH_AHEAD};
 use super::project::{self, Cam, ParamGrad, SplatGrad};
 use crate::map::{GaussianMap, MapGrads};
 use rayon::prelude::*;
@@ -69,7 +68,7 @@ impl Part<'_> {
 fn split_by_id<'a>(v: &'a mut [f32], k: usize, cuts: &[usize]) -> Vec<&'a mut [f32]> {
     let last = v.len() - cuts.last().map_or(0, |&c| c * k);
     let lens = cuts.windows(2).map(|w| (w[1] - w[0]) * k);
-    super::split_lens(v, lens.chain([last]))
+    mem::split_lens(v, lens.chain([last]))
 }
 
 /// A run of active channels whose gradients go to consecutive entries of
@@ -223,7 +222,7 @@ pub(crate) fn reduce(
                     p.zero(next..i, (km, ks, kq, c));
                     next = i + 1;
                     p.means[km * i..km * (i + 1)].copy_from_slice(&g.mean);
-                    forward::copy_short(&mut p.scales[ks * i..ks * (i + 1)], &g.log_scale[..ks]);
+                    mem::copy_short(&mut p.scales[ks * i..ks * (i + 1)], &g.log_scale[..ks]);
                     p.quats[kq * i..kq * (i + 1)].copy_from_slice(&g.quat);
                     p.opac[i] = g.opacity_logit;
                     // Feature gradients of the active channels, zeros elsewhere.
@@ -232,15 +231,15 @@ pub(crate) fn reduce(
                         &mut p.sem[c * i..c * (i + 1)],
                     );
                     if !col_full {
-                        forward::fill_short(col, 0.0);
+                        mem::fill_short(col, 0.0);
                     }
                     if !sem_full {
-                        forward::fill_short(sem, 0.0);
+                        mem::fill_short(sem, 0.0);
                     }
                     for g in &segs {
                         let v = &sum[G_FEAT + g.src..G_FEAT + g.src + g.len];
                         let row = if g.color { &mut *col } else { &mut *sem };
-                        forward::copy_short(&mut row[g.dst..g.dst + g.len], v);
+                        mem::copy_short(&mut row[g.dst..g.dst + g.len], v);
                     }
                 }
                 if want_pose {
@@ -285,13 +284,13 @@ fn splat_grad(
     let nvis = rank_of.len();
     let rank = rank_of[pos] as usize;
     let id = inp.ids[pos] as usize;
-    forward::fill_short(sum, 0.0);
+    mem::fill_short(sum, 0.0);
     // Instances are scattered over the tiles' buffers: fetch a later
     // splat's records ahead so the misses overlap.
-    let ahead = rank_of[(pos + forward::PREFETCH_AHEAD).min(nvis - 1)] as usize;
+    let ahead = rank_of[(pos + PREFETCH_AHEAD).min(nvis - 1)] as usize;
     for &slot in &bins.splat_slots[bins.splat_offsets[ahead]..bins.splat_offsets[ahead + 1]] {
         let s = slot as usize * gstride;
-        forward::prefetch(&ig[s..s + gstride]);
+        mem::prefetch(&ig[s..s + gstride]);
     }
     for &slot in &bins.splat_slots[bins.splat_offsets[rank]..bins.splat_offsets[rank + 1]] {
         let r = &ig[slot as usize * gstride..(slot as usize + 1) * gstride];

@@ -3,8 +3,7 @@
 //! constants, `exp(−σ)`, per-row column spans and the 8-lane pixel windows
 //! that cover them.
 
-use super::bin::TILE;
-use super::forward::{R_IQA, R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_SCHUR, R_TAU, R_X0, R_X1};
+use super::layout::{R_IQA, R_O, R_PX, R_PY, R_QA, R_QB, R_QC, R_SCHUR, R_TAU, R_X0, R_X1, TILE};
 use super::simd::Simd;
 
 pub(crate) const ALPHA_MAX: f32 = 0.99;
@@ -365,9 +364,29 @@ pub(crate) fn alpha_win<S: Simd>(s: &SplatRec, p: &WinXy<S::V>) -> (S::V, S::V) 
     (S::and(valid, a), e)
 }
 
+/// The pixel windows ([`Win::pack`]ed) in which the forward blended at
+/// least one pixel, for each splat of one tile, in tile-list order: splat `k`'s are
+/// `wins[end[k − 1]..end[k]]` (`end[−1]` = 0). Splats after an early stop
+/// have no entry. The backward replays them instead of planning again
+/// (same windows by construction, so the same bits).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct TileWins {
+    pub wins: Vec<u32>,
+    pub end: Vec<u32>,
+}
+
+impl TileWins {
+    /// Windows of splat `k` (which the forward must have visited).
+    #[inline(always)]
+    pub fn of(&self, k: usize) -> &[u32] {
+        let a = if k == 0 { 0 } else { self.end[k - 1] as usize };
+        &self.wins[a..self.end[k] as usize]
+    }
+}
+
 #[cfg(test)]
 mod tests {
-    use super::super::bin::TILE_PIXELS;
+    use super::super::layout::TILE_PIXELS;
     use super::super::simd::Portable;
     use super::*;
 
