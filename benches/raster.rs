@@ -11,10 +11,7 @@ use std::time::Duration;
 use vcs_slam::img::Image;
 use vcs_slam::map::gaussians::SeedOptions;
 use vcs_slam::map::{GaussianMap, ScaleKind};
-use vcs_slam::render::{
-    GradRequest, ImageGrads, RenderOutput, RenderRequest, render, render_backward,
-    render_backward_timed,
-};
+use vcs_slam::render::{GradRequest, ImageGrads, Rasterizer, RenderOutput, RenderRequest};
 use vcs_slam::{Intrinsics, Pose};
 
 /// Depth (along the optical axis) and colour of an analytic room seen from
@@ -201,7 +198,7 @@ fn minor_faults() -> u64 {
 
 /// Median-of-N stage breakdown (`RASTER_BENCH_REPS`, default 5), printed
 /// once per case, with the fastest run's stages next to it.
-fn breakdown(cs: &[Case]) {
+fn breakdown(rast: &mut Rasterizer, cs: &[Case]) {
     let reps: usize = std::env::var("RASTER_BENCH_REPS")
         .ok()
         .and_then(|v| v.parse().ok())
@@ -217,14 +214,17 @@ fn breakdown(cs: &[Case]) {
             let f0 = minor_faults();
             let mut faults = 0;
             let t = std::time::Instant::now();
-            let (out, saved) = render(&cs.map, &cs.k, &Pose::IDENTITY, &cs.req).unwrap();
+            let (out, saved) = rast
+                .render(&cs.map, &cs.k, &Pose::IDENTITY, &cs.req)
+                .unwrap();
             let fwd = t.elapsed().as_secs_f64();
             faults += minor_faults() - f0;
             let g = upstream(&out);
             let f0 = minor_faults();
             let t = std::time::Instant::now();
-            let (_, bt) =
-                render_backward_timed(&cs.map, &cs.k, &Pose::IDENTITY, &saved, &g, PARAMS).unwrap();
+            let (gr, bt) = rast
+                .render_backward_timed(&cs.map, &cs.k, &Pose::IDENTITY, &saved, &g, PARAMS)
+                .unwrap();
             let bwd = t.elapsed().as_secs_f64();
             faults += minor_faults() - f0;
             let ft = saved.timings();
@@ -238,6 +238,11 @@ fn breakdown(cs: &[Case]) {
                 saved.visible(),
                 faults,
             ));
+            // As a render loop does: everything back for the next run.
+            rast.recycle(saved);
+            rast.recycle(out);
+            rast.recycle(g);
+            rast.recycle(gr);
         }
         let cpu = (cpu_seconds() - cpu0) / reps as f64;
         let wall = wall0.elapsed().as_secs_f64() / reps as f64;
@@ -281,21 +286,39 @@ fn breakdown(cs: &[Case]) {
 
 fn bench(c: &mut Criterion) {
     let cs = cases();
-    breakdown(&cs);
+    // One rasterizer, as a render loop holds, each iteration handing back
+    // what it got (the steady state of a SLAM loop).
+    let mut rast = Rasterizer::default();
+    breakdown(&mut rast, &cs);
     let mut g = c.benchmark_group("raster");
     g.sample_size(10)
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(4));
     for cs in &cs {
         g.bench_function(format!("forward/{}", cs.name), |b| {
-            b.iter(|| render(&cs.map, &cs.k, &Pose::IDENTITY, &cs.req).unwrap())
+            b.iter(|| {
+                let (out, saved) = rast
+                    .render(&cs.map, &cs.k, &Pose::IDENTITY, &cs.req)
+                    .unwrap();
+                rast.recycle(saved);
+                rast.recycle(out);
+            })
         });
-        let (out, _) = render(&cs.map, &cs.k, &Pose::IDENTITY, &cs.req).unwrap();
+        let out = rast
+            .render_images(&cs.map, &cs.k, &Pose::IDENTITY, &cs.req)
+            .unwrap();
         let up = upstream(&out);
         g.bench_function(format!("forward_backward/{}", cs.name), |b| {
             b.iter(|| {
-                let (_, saved) = render(&cs.map, &cs.k, &Pose::IDENTITY, &cs.req).unwrap();
-                render_backward(&cs.map, &cs.k, &Pose::IDENTITY, &saved, &up, PARAMS).unwrap()
+                let (out, saved) = rast
+                    .render(&cs.map, &cs.k, &Pose::IDENTITY, &cs.req)
+                    .unwrap();
+                let gr =
+                    (rast.render_backward(&cs.map, &cs.k, &Pose::IDENTITY, &saved, &up, PARAMS))
+                        .unwrap();
+                rast.recycle(saved);
+                rast.recycle(out);
+                rast.recycle(gr);
             })
         });
     }

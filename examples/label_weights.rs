@@ -14,7 +14,7 @@
 //! Statistics run over pixels with an input label, a clean label and sensor
 //! depth; a label is "wrong" where input ≠ clean. The same statistics are
 //! also given for ρ computed from the silhouette-normalised ray distribution
-//! (`D/S`, `D2/S`), which SPEC's unnormalised convention does not use.
+//! (`D/S`, `D2/S`), which the unnormalised convention (docs/CONVENTIONS.md §3) does not use.
 
 use anyhow::{Context, bail};
 use vcs_slam::eval::auroc::auroc;
@@ -103,7 +103,8 @@ fn main() -> anyhow::Result<()> {
     for t in 0..frames.min(ds.len()) {
         let f = ds.frame(t)?;
         sys.process(&f)?;
-        let out = sys.render(&sys.trajectory_cw()[t])?;
+        let pose = sys.trajectory_cw()[t];
+        let out = sys.render(&pose)?;
         let (Some(labels), Some(clean)) = (f.labels.as_ref(), f.eval_labels.as_ref()) else {
             bail!("frame {t} has no input or no clean labels");
         };

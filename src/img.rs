@@ -80,14 +80,6 @@ pub struct Image {
     pub data: Vec<f32>,
 }
 
-impl Drop for Image {
-    fn drop(&mut self) {
-        // Large buffers go back to the renderer's pool (bounded) for the
-        // next frame's outputs; small ones are simply freed.
-        crate::pool::give(std::mem::take(&mut self.data));
-    }
-}
-
 impl Image {
     /// All-zero image.
     pub fn zeros(width: usize, height: usize, channels: usize) -> Self {

@@ -18,7 +18,6 @@ pub mod io;
 pub mod loss;
 pub mod map;
 pub mod optim;
-mod pool;
 pub mod render;
 mod serde_util;
 pub mod slam;

@@ -8,7 +8,7 @@ use slam_common::*;
 use vcs_slam::geom::Pose;
 use vcs_slam::map::gaussians::SeedOptions;
 use vcs_slam::map::{GaussianMap, ScaleKind};
-use vcs_slam::render::{RenderRequest, render};
+use vcs_slam::render::{Rasterizer, RenderRequest, render};
 use vcs_slam::slam::config::{MappingConfig, TrackOptimizer, TrackingConfig};
 use vcs_slam::slam::keyframes::Keyframe;
 use vcs_slam::slam::mapper::map_round;
@@ -48,6 +48,7 @@ fn fitted_map(intr: &vcs_slam::geom::Intrinsics) -> GaussianMap {
         ..Default::default()
     };
     let st = map_round(
+        &mut Rasterizer::default(),
         &mut map,
         &intr,
         &[&kf],
@@ -79,7 +80,17 @@ fn tracking_recovers_a_perturbation() {
         ..Default::default()
     };
     let start = std::time::Instant::now();
-    let tr = track(&map, &intr, &color, &depth, &Pose::IDENTITY, &cfg).unwrap();
+    let mut rast = Rasterizer::default();
+    let tr = track(
+        &mut rast,
+        &map,
+        &intr,
+        &color,
+        &depth,
+        &Pose::IDENTITY,
+        &cfg,
+    )
+    .unwrap();
     let dt = start.elapsed().as_secs_f64();
     let (t1, r1) = err(&tr.pose_cw, &gt_cw);
     eprintln!(
@@ -109,7 +120,17 @@ fn gauss_newton_tracking_recovers_a_large_motion() {
         optimizer: TrackOptimizer::GaussNewton,
         ..Default::default()
     };
-    let tr = track(&map, &intr, &color, &depth, &Pose::IDENTITY, &cfg).unwrap();
+    let mut rast = Rasterizer::default();
+    let tr = track(
+        &mut rast,
+        &map,
+        &intr,
+        &color,
+        &depth,
+        &Pose::IDENTITY,
+        &cfg,
+    )
+    .unwrap();
     let (t1, r1) = err(&tr.pose_cw, &gt_cw);
     eprintln!(
         "GN: {t0:.4} m {r0:.4} rad -> {t1:.6} m {r1:.6} rad in {} renders; loss {} -> {}",

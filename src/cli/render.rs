@@ -5,7 +5,7 @@ use vcs_slam::geom::read_camera_json;
 use vcs_slam::img::Image;
 use vcs_slam::img::{ArgmaxRule, argmax_labels};
 use vcs_slam::map::ply::read_ply;
-use vcs_slam::render::{RenderRequest, render};
+use vcs_slam::render::{Rasterizer, RenderRequest};
 
 /// Arguments of `vcs-slam render`.
 #[derive(clap::Args)]
@@ -30,7 +30,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         ..RenderRequest::ALL
     };
     let t = std::time::Instant::now();
-    let (out, saved) = render(&map, &intr, &pose_cw, &req)?;
+    let (out, saved) = Rasterizer::default().render(&map, &intr, &pose_cw, &req)?;
     let secs = t.elapsed().as_secs_f64();
     std::fs::create_dir_all(&args.out)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.out.display()))?;

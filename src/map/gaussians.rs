@@ -78,22 +78,6 @@ pub struct MapGrads {
     pub semantics: Vec<f32>,
 }
 
-impl Drop for MapGrads {
-    fn drop(&mut self) {
-        // Large groups go back to the renderer's pool for the next backward.
-        for v in [
-            &mut self.means,
-            &mut self.log_scales,
-            &mut self.quats,
-            &mut self.opacity_logits,
-            &mut self.colors,
-            &mut self.semantics,
-        ] {
-            crate::pool::give(std::mem::take(v));
-        }
-    }
-}
-
 impl MapGrads {
     /// Zeros shaped like `map`.
     pub fn zeros_like(map: &GaussianMap) -> Self {

@@ -7,7 +7,9 @@
 use super::backward_tile::{self, TileIn};
 use super::layout::{G_FEAT, TILE, TILE_PIXELS, padded};
 use super::mem::{copy_short, prefetch_l2, split_lens};
+use super::pool::BufferPool;
 use super::project::Cam;
+use super::rasterizer::Scratch;
 use super::reduce;
 use super::{BackwardTimings, GradRequest, Gradients, ImageGrads, Saved};
 use crate::geom::{Intrinsics, Pose};
@@ -16,11 +18,6 @@ use crate::map::{GaussianMap, MapGrads};
 use crate::{Error, Result};
 use rayon::prelude::*;
 use std::time::Instant;
-
-thread_local! {
-    /// Per-instance gradient records of the last backward on this thread.
-    static INST_SCRATCH: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
-}
 
 /// One active upstream channel: which record feature it multiplies, and its
 /// plane of `∂L/∂image`.
@@ -86,13 +83,16 @@ fn check_finite_all(named: &[Named]) -> Result<()> {
 }
 
 /// Per-worker tile inputs, reused from tile to tile.
-struct Scratch {
+struct TileScratch {
     g: Vec<f32>,
     t_final: Vec<f32>,
     last: Vec<u32>,
 }
 
+/// The backward of [`super::Rasterizer::render_backward_timed`] on checked
+/// inputs (see there), with the CPU backend's scratch `sc`.
 pub(crate) fn backward(
+    sc: &mut Scratch,
     map: &GaussianMap,
     intr: &Intrinsics,
     pose_cw: &Pose,
@@ -121,10 +121,10 @@ pub(crate) fn backward(
     let gstride = G_FEAT + nact;
     let feat_idx: Vec<usize> = active.iter().map(|a| a.feat).collect();
     let ntiles = bins.tiles_x * bins.tiles_y;
-    // Reused across calls on this thread: a fresh buffer this size (tens of
-    // MB) costs more in page faults than the kernel writes into it. Every
+    // The rasterizer's, reused across calls: a fresh buffer this size (tens
+    // of MB) costs more in page faults than the kernel writes into it. Every
     // record is overwritten by its tile, so the old contents never matter.
-    let mut inst_grads = INST_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    let mut inst_grads = std::mem::take(&mut sc.inst_grads);
     // No clear: only the newly grown tail is zero-filled (50 MB memset saved).
     inst_grads.resize(bins.inst_splat.len() * gstride, 0.0);
     // Disjoint per-tile output slices, split in tile order.
@@ -135,7 +135,7 @@ pub(crate) fn backward(
             .map(|o| (o[1] - o[0]) * gstride),
     );
     let nap = padded(nact);
-    let new_scratch = || Scratch {
+    let new_scratch = || TileScratch {
         // Padding channels (≥ nact) stay zero: only active ones are written.
         g: vec![0.0f32; nap * TILE_PIXELS],
         t_final: vec![1.0f32; TILE_PIXELS],
@@ -144,7 +144,7 @@ pub(crate) fn backward(
     let flags = slices
         .into_par_iter()
         .enumerate()
-        .map_init(new_scratch, |sc, (t, out)| {
+        .map_init(new_scratch, |ts, (t, out)| {
             let (a, b) = (bins.tile_offsets[t], bins.tile_offsets[t + 1]);
             let (ox, oy) = ((t % bins.tiles_x) * TILE, (t / bins.tiles_x) * TILE);
             let nx = TILE.min(w - ox);
@@ -182,21 +182,21 @@ pub(crate) fn backward(
             }
             if nx < TILE || ny < TILE {
                 // Pixels outside the image: no gradient, T = 1, no splat.
-                sc.g.fill(0.0);
-                sc.t_final.fill(1.0);
-                sc.last.fill(0);
+                ts.g.fill(0.0);
+                ts.t_final.fill(1.0);
+                ts.last.fill(0);
             }
             for ly in 0..ny {
                 let src = (oy + ly) * w + ox;
                 let dst = ly * TILE;
                 copy_short(
-                    &mut sc.t_final[dst..dst + nx],
+                    &mut ts.t_final[dst..dst + nx],
                     &saved.final_t[src..src + nx],
                 );
-                copy_short(&mut sc.last[dst..dst + nx], &saved.last[src..src + nx]);
+                copy_short(&mut ts.last[dst..dst + nx], &saved.last[src..src + nx]);
                 // Planar rows to the pixel-major tile buffer, one channel at
                 // a time (contiguous loads, stores into the cached tile).
-                let g = &mut sc.g[dst * nap..(dst + nx) * nap];
+                let g = &mut ts.g[dst * nap..(dst + nx) * nap];
                 for (c, act) in active.iter().enumerate() {
                     let row = &act.plane[src..src + nx];
                     for (p, &v) in g.chunks_exact_mut(nap).zip(row) {
@@ -213,9 +213,9 @@ pub(crate) fn backward(
                     nfp: saved.nfp,
                     nfeat: saved.layout.nfeat,
                     active: &feat_idx,
-                    g: &sc.g,
-                    t_final: &sc.t_final,
-                    last: &sc.last,
+                    g: &ts.g,
+                    t_final: &ts.t_final,
+                    last: &ts.last,
                     wins: &saved.wins[t],
                     ox,
                     oy,
@@ -226,7 +226,7 @@ pub(crate) fn backward(
         })
         .reduce(|| 0, |a, b| a | b);
     if flags & NON_FINITE != 0 {
-        INST_SCRATCH.with(|c| *c.borrow_mut() = inst_grads);
+        sc.inst_grads = inst_grads;
         check_finite_all(&named)?;
         // The fused check and `check_finite` test the same pixels.
         return Err(Error::invalid(
@@ -236,7 +236,7 @@ pub(crate) fn backward(
     }
     let t1 = Instant::now();
     let mut result = Gradients {
-        params: want.params.then(|| uninit_like(map)),
+        params: want.params.then(|| uninit_like(&mut sc.floats, map)),
         pose: want.pose.then_some([0.0; 6]),
     };
     let (pose, geometry_bad) = reduce::reduce(
@@ -249,17 +249,18 @@ pub(crate) fn backward(
             feat_idx: &feat_idx,
             inst_grads: &inst_grads,
         },
+        &mut sc.rank_of,
         result.params.as_mut(),
         want.pose,
     );
     if geometry_bad {
-        INST_SCRATCH.with(|c| *c.borrow_mut() = inst_grads);
+        sc.inst_grads = inst_grads;
         return Err(super::map_error(map));
     }
     if let Some(p) = pose {
         result.pose = Some(p);
     }
-    INST_SCRATCH.with(|c| *c.borrow_mut() = inst_grads);
+    sc.inst_grads = inst_grads;
     let t2 = Instant::now();
     Ok((
         result,
@@ -271,9 +272,9 @@ pub(crate) fn backward(
 }
 
 /// Gradient arrays shaped like `map` with unspecified contents (tens of
-/// MB, from the pool): [`reduce::reduce`] writes every entry.
-fn uninit_like(map: &GaussianMap) -> MapGrads {
-    let z = |v: &Vec<f32>| crate::pool::take_for_overwrite(v.len());
+/// MB, from `pool`): [`reduce::reduce`] writes every entry.
+fn uninit_like(pool: &mut BufferPool, map: &GaussianMap) -> MapGrads {
+    let mut z = |v: &Vec<f32>| pool.take_for_overwrite(v.len());
     MapGrads {
         means: z(&map.means),
         log_scales: z(&map.log_scales),

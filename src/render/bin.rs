@@ -113,20 +113,16 @@ fn depth_keys(splats: &[Splat], src: &mut Vec<AtomicU64>, dst: &mut Vec<AtomicU6
     }
 }
 
-/// A binning's temporary buffers, kept per thread for the next one: fresh
-/// multi-MB vectors every frame cost their page faults again (the allocator
-/// hands freed memory back to the system), about 2,000 per frame at 640×480
-/// with 200k Gaussians.
-#[derive(Default)]
-struct Scratch {
+/// A binning's temporary buffers, kept by the rasterizer for the next one:
+/// fresh multi-MB vectors every frame cost their page faults again (the
+/// allocator hands freed memory back to the system), about 2,000 per frame
+/// at 640×480 with 200k Gaussians.
+#[derive(Debug, Default)]
+pub(crate) struct Scratch {
     src: Vec<AtomicU64>,
     dst: Vec<AtomicU64>,
     rects: Vec<[u32; 4]>,
     inst: Vec<AtomicU32>,
-}
-
-thread_local! {
-    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
 }
 
 /// [`bin_into`] a fresh [`Bins`].
@@ -135,6 +131,7 @@ pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
     let mut out = Bins::default();
     let mut recs = vec![0.0; splats.len()];
     bin_into(
+        &mut Scratch::default(),
         splats,
         width,
         height,
@@ -147,7 +144,7 @@ pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
 }
 
 /// Bins `splats` (already culled) for a `width × height` image into `out`,
-/// reusing the capacity of its vectors (and of this thread's scratch):
+/// reusing the capacity of its vectors (and of `sc`):
 /// every element is overwritten, so their old contents never matter.
 ///
 /// After the depth sort this is a parallel counting sort: fixed chunks of
@@ -160,7 +157,9 @@ pub(crate) fn bin(splats: &[Splat], width: usize, height: usize) -> Bins {
 /// `fill(record, position, splat)` in the pass that reads each splat for
 /// its tile rectangle anyway (so the splats are read at random once, not
 /// twice).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn bin_into<F>(
+    sc: &mut Scratch,
     splats: &[Splat],
     width: usize,
     height: usize,
@@ -171,8 +170,6 @@ pub(crate) fn bin_into<F>(
 ) where
     F: Fn(&mut [f32], u32, &Splat) + Sync,
 {
-    let mut scratch = SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
-    let sc = &mut scratch;
     assert!(
         stride > 0 && records.len() == splats.len() * stride,
         "one record of `stride` > 0 floats per splat"
@@ -267,7 +264,7 @@ pub(crate) fn bin_into<F>(
     }
     let inst = &sc.inst;
     // Every entry is written below (each chunk fills its own stretch).
-    out.splat_slots = crate::pool::reuse_for_overwrite(std::mem::take(&mut out.splat_slots), total);
+    out.splat_slots = super::pool::reuse_for_overwrite(std::mem::take(&mut out.splat_slots), total);
     // Chunk j owns splat_slots[splat_offsets[j·CHUNK]..] up to the next chunk.
     let lens = (0..cursors.len()).map(|j| {
         let end = ((j + 1) * CHUNK).min(rects.len());
@@ -299,7 +296,6 @@ pub(crate) fn bin_into<F>(
         .collect_into_vec(&mut out.inst_splat);
     out.tiles_x = tiles_x;
     out.tiles_y = tiles_y;
-    SCRATCH.with(|c| *c.borrow_mut() = scratch);
 }
 
 #[cfg(test)]
@@ -380,6 +376,7 @@ mod tests {
     fn parallel_binning_matches_serial_reference() {
         let (w, h) = (211usize, 150usize);
         let mut prev = Bins::default();
+        let mut sc = Scratch::default();
         for n in [0usize, 1, 7, CHUNK - 1, 3 * CHUNK + 123, CHUNK, 5] {
             // Pseudo-random boxes and depths, with repeated depths (ties).
             let mut state = 12345u64 + n as u64;
@@ -402,9 +399,16 @@ mod tests {
             // Each binning reuses the buffers of the one before (a different
             // size, stale contents): they must not show in the result.
             let mut recs = vec![0.0; splats.len()];
-            bin_into(&splats, w, h, &mut prev, &mut recs, 1, |r, pos, _| {
-                r[0] = f32::from_bits(pos)
-            });
+            bin_into(
+                &mut sc,
+                &splats,
+                w,
+                h,
+                &mut prev,
+                &mut recs,
+                1,
+                |r, pos, _| r[0] = f32::from_bits(pos),
+            );
             // Each rank's record was filled from its own splat.
             let got: Vec<u32> = recs.iter().map(|r| r.to_bits()).collect();
             assert_eq!(got, prev.order);

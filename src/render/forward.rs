@@ -11,25 +11,22 @@ use super::layout::{
     R_Y1, TILE, padded,
 };
 use super::mem::{copy_short, fill_short, prefetch_l2, split_lens};
+use super::pool::{BufferPool, reuse_for_overwrite};
 use super::project::{self, Cam, Splat};
+use super::rasterizer::{Recycled, Scratch};
 use super::window::TileWins;
-use super::{ForwardTimings, RECYCLED, Recycled, RenderOutput, RenderRequest, Saved, map_error};
+use super::{ForwardTimings, RenderOutput, RenderRequest, Saved, map_error};
+use crate::Result;
 use crate::geom::{Intrinsics, Pose};
 use crate::img::{self, Image};
 use crate::map::GaussianMap;
-use crate::{Result, pool};
 use rayon::prelude::*;
 use std::time::Instant;
 
-thread_local! {
-    static PROJ_SCRATCH: std::cell::RefCell<Vec<Option<Splat>>> =
-        const { std::cell::RefCell::new(Vec::new()) };
-    static SPLAT_SCRATCH: std::cell::RefCell<Vec<Splat>> =
-        const { std::cell::RefCell::new(Vec::new()) };
-}
-
-/// The forward of [`super::render`] on checked inputs (see there).
+/// The forward of [`super::Rasterizer::render`] on checked inputs (see
+/// there), with the CPU backend's scratch `sc`.
 pub(crate) fn forward(
+    sc: &mut Scratch,
     map: &GaussianMap,
     intr: &Intrinsics,
     pose_cw: &Pose,
@@ -46,10 +43,10 @@ pub(crate) fn forward(
     let layout = Layout::new(request, map.num_classes);
     let (want_col, want_sem) = (layout.color.is_some(), layout.semantics.is_some());
     let features_bad = |id: usize| map.features_bad(id, want_col, want_sem);
-    // Scratch reused across frames on this thread (fresh multi-MB vectors
-    // cost more in page faults than the projection itself).
-    let mut projected = PROJ_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
-    let mut splats = SPLAT_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut()));
+    // Scratch reused across frames (fresh multi-MB vectors cost more in
+    // page faults than the projection itself).
+    let mut projected = std::mem::take(&mut sc.projected);
+    let mut splats = std::mem::take(&mut sc.splats);
     // Every entry is overwritten below; only growth writes anything here.
     projected.resize(map.len(), None);
     // Projection, and the survivors counted per fixed chunk while the chunk
@@ -70,17 +67,13 @@ pub(crate) fn forward(
     if geometry_bad.iter().any(|&b| b) {
         return Err(map_error(map));
     }
-    let mut rec = RECYCLED
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
-        .take()
-        .unwrap_or_default();
+    let mut rec = std::mem::take(&mut sc.index);
     // Compaction in one parallel pass over the same chunks: each lists its
     // survivors (Gaussian order) and their splats in its own stretch of
     // `ids` and `splats`, so every entry of both is written.
     let nids = counts.iter().sum();
-    let mut ids = pool::reuse_for_overwrite(std::mem::take(&mut rec.ids), nids);
-    splats = pool::reuse_for_overwrite(splats, nids);
+    let mut ids = reuse_for_overwrite(std::mem::take(&mut rec.ids), nids);
+    splats = reuse_for_overwrite(splats, nids);
     let culled_bad = split_lens(&mut ids, counts.iter().copied())
         .into_par_iter()
         .zip(split_lens(&mut splats, counts.iter().copied()))
@@ -105,8 +98,9 @@ pub(crate) fn forward(
     let (w, h) = (intr.width, intr.height);
     let mut bins = std::mem::take(&mut rec.bins);
     // Every float of every record is written by the binning.
-    let mut records = pool::take_for_overwrite(splats.len() * R_STRIDE);
+    let mut records = sc.floats.take_for_overwrite(splats.len() * R_STRIDE);
     bin::bin_into(
+        &mut sc.bin,
         &splats,
         w,
         h,
@@ -116,15 +110,24 @@ pub(crate) fn forward(
         pack_record,
     );
     let nfp = padded(layout.nfeat);
-    let (feats, packed_bad) = pack_features(map, &layout, &ids, &splats, nfp);
+    let (feats, packed_bad) = pack_features(&mut sc.floats, map, &layout, &ids, &splats, nfp);
     if bad || packed_bad {
         return Err(map_error(map));
     }
     let t2 = Instant::now();
-    let (out, final_t, last, blends, wins) =
-        rasterize(&records, &feats, nfp, &bins, &layout, w, h, rec);
-    PROJ_SCRATCH.with(|c| *c.borrow_mut() = projected);
-    SPLAT_SCRATCH.with(|c| *c.borrow_mut() = splats);
+    let (out, final_t, last, blends, wins) = rasterize(
+        &mut sc.floats,
+        &records,
+        &feats,
+        nfp,
+        &bins,
+        &layout,
+        w,
+        h,
+        rec,
+    );
+    sc.projected = projected;
+    sc.splats = splats;
     let t3 = Instant::now();
     let saved = Saved {
         intr: Some(*intr),
@@ -172,6 +175,7 @@ fn pack_record(rec: &mut [f32], pos: u32, s: &Splat) {
 /// whether any packed colour or semantic logit is non-finite (tested on the
 /// copies, branch-free).
 fn pack_features(
+    pool: &mut BufferPool,
     map: &GaussianMap,
     layout: &Layout,
     ids: &[u32],
@@ -179,7 +183,7 @@ fn pack_features(
     nfp: usize,
 ) -> (Vec<f32>, bool) {
     // Every row is fully written below (features, then zero padding).
-    let mut feats = pool::take_for_overwrite(splats.len() * nfp);
+    let mut feats = pool.take_for_overwrite(splats.len() * nfp);
     let c = map.num_classes;
     let nfeat = layout.nfeat;
     let flags = feats
@@ -262,6 +266,7 @@ fn split_rows<'a, T>(
 /// buffers to reuse (its last-contributor map and window lists).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn rasterize(
+    pool: &mut BufferPool,
     records: &[f32],
     feats: &[f32],
     nfp: usize,
@@ -272,9 +277,9 @@ pub(crate) fn rasterize(
     rec: Recycled,
 ) -> (RenderOutput, Vec<f32>, Vec<u32>, u64, Vec<TileWins>) {
     // Every pixel of these is written by its tile below.
-    let mk = |off: Option<usize>, k: usize| {
+    let mut mk = |off: Option<usize>, k: usize| {
         off.map(|o| {
-            let data = pool::take_for_overwrite(w * h * k);
+            let data = pool.take_for_overwrite(w * h * k);
             (
                 o,
                 Image {
@@ -293,9 +298,9 @@ pub(crate) fn rasterize(
         mk(layout.silhouette, 1),
         mk(layout.semantics, layout.num_classes),
     ];
-    let mut final_t = pool::take_for_overwrite(w * h);
+    let mut final_t = pool.take_for_overwrite(w * h);
     // Every pixel of it is written by its tile below.
-    let mut last = pool::reuse_for_overwrite(rec.last, w * h);
+    let mut last = reuse_for_overwrite(rec.last, w * h);
     let mut old_wins = rec.wins.into_iter();
     let (tiles_x, tiles_y) = (bins.tiles_x, bins.tiles_y);
     let tasks_x = tiles_x.div_ceil(TASK_TILES);
@@ -506,13 +511,14 @@ mod tests {
         assert_eq!(saved.last, saved1.last);
     }
 
-    /// The index buffers a dropped `Saved` hands to the next render (ids,
-    /// bins, last contributor, window lists) never show in its results:
-    /// a render after one of a bigger scene and image, and after one of a
-    /// smaller, give the same bits, backward included.
+    /// The buffers a recycled `Saved`, output and gradients hand to the
+    /// rasterizer's next render (ids, bins, last contributor, window lists,
+    /// float buffers) never show in its results: a render after one of a
+    /// bigger scene and image, and after one of a smaller, give the same
+    /// bits, backward included.
     #[test]
     fn recycled_index_buffers_never_leak_into_results() {
-        use crate::render::{GradRequest, ImageGrads, render_backward};
+        use crate::render::{GradRequest, ImageGrads, Rasterizer};
         use rand::{Rng, SeedableRng};
         let scene = |w: usize, h: usize, n: usize, seed: u64| {
             let k = Intrinsics::new(
@@ -551,18 +557,22 @@ mod tests {
             params: true,
             pose: true,
         };
-        let run = || {
-            let (out, saved) = render(&m, &k, &Pose::IDENTITY, &RenderRequest::ALL).unwrap();
+        let run = |r: &mut Rasterizer| {
+            let (out, saved) = r
+                .render(&m, &k, &Pose::IDENTITY, &RenderRequest::ALL)
+                .unwrap();
             let g = ImageGrads {
                 color: out.color.clone(),
                 semantics: out.semantics.clone(),
                 depth: out.depth.clone(),
                 ..Default::default()
             };
-            let gr = render_backward(&m, &k, &Pose::IDENTITY, &saved, &g, want).unwrap();
+            let gr = r
+                .render_backward(&m, &k, &Pose::IDENTITY, &saved, &g, want)
+                .unwrap();
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            let p = gr.params.unwrap();
-            (
+            let p = gr.params.as_ref().unwrap();
+            let result = (
                 [&out.color, &out.depth, &out.semantics].map(|i| bits(&i.as_ref().unwrap().data)),
                 [
                     bits(&p.means),
@@ -572,25 +582,35 @@ mod tests {
                 ],
                 saved.last.clone(),
                 gr.pose.unwrap().map(f64::to_bits),
-            )
+            );
+            r.recycle(saved);
+            r.recycle(out);
+            r.recycle(g);
+            r.recycle(gr);
+            result
         };
+        let mut rast = Rasterizer::default();
         let mut results = Vec::new();
         for (other, ko) in [(&big, &kb), (&small, &ks), (&big, &kb)] {
-            // The other scene's buffers are recycled when its `Saved` drops.
-            drop(render(other, ko, &Pose::IDENTITY, &RenderRequest::ALL).unwrap());
-            results.push(run());
+            // The other scene's buffers go back to the rasterizer.
+            let (o, s) = (rast.render(other, ko, &Pose::IDENTITY, &RenderRequest::ALL)).unwrap();
+            rast.recycle(s);
+            rast.recycle(o);
+            results.push(run(&mut rast));
         }
+        // And a fresh rasterizer gives the same bits.
+        results.push(run(&mut Rasterizer::default()));
         assert!(results[0].2.iter().any(|&l| l > 0), "nothing blended");
         assert!(results.windows(2).all(|r| r[0] == r[1]));
     }
 
-    /// Buffers recycled through the pool (here: NaN-filled ones of every
+    /// Buffers recycled into the rasterizer's pool (here: NaN-filled ones of every
     /// size a render and backward ask for) never show in the results: each
     /// is fully overwritten or zero-filled. Sizes are above the pool's
     /// minimum so they really are recycled.
     #[test]
     fn recycled_buffers_never_leak_into_results() {
-        use crate::render::{GradRequest, ImageGrads, render_backward};
+        use crate::render::{GradRequest, ImageGrads, Rasterizer};
         let (w, h) = (320usize, 240usize);
         let k = Intrinsics::new(250.0, 250.0, 159.5, 119.5, w, h).unwrap();
         let mut m = GaussianMap::new(ScaleKind::Isotropic, 3);
@@ -617,8 +637,10 @@ mod tests {
             params: true,
             pose: true,
         };
-        let run = || {
-            let (out, saved) = render(&m, &k, &Pose::IDENTITY, &RenderRequest::ALL).unwrap();
+        let run = |r: &mut Rasterizer| {
+            let (out, saved) = r
+                .render(&m, &k, &Pose::IDENTITY, &RenderRequest::ALL)
+                .unwrap();
             let up = |o: &Option<crate::img::Image>| {
                 o.as_ref().map(|im| {
                     let mut g = im.clone();
@@ -635,7 +657,9 @@ mod tests {
                 silhouette: up(&out.silhouette),
                 semantics: up(&out.semantics),
             };
-            let gr = render_backward(&m, &k, &Pose::IDENTITY, &saved, &g, want).unwrap();
+            let gr = r
+                .render_backward(&m, &k, &Pose::IDENTITY, &saved, &g, want)
+                .unwrap();
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             let imgs = [
                 &out.color,
@@ -655,7 +679,9 @@ mod tests {
                 color: g.color.clone(),
                 ..Default::default()
             };
-            let gr_col = render_backward(&m, &k, &Pose::IDENTITY, &saved, &g_col, want).unwrap();
+            let gr_col = r
+                .render_backward(&m, &k, &Pose::IDENTITY, &saved, &g_col, want)
+                .unwrap();
             for p in [gr.params.as_ref().unwrap(), gr_col.params.as_ref().unwrap()] {
                 for v in [
                     &p.means,
@@ -671,16 +697,22 @@ mod tests {
             let sizes = [saved.records.len(), saved.feats.len()];
             (all, gr.pose.unwrap().map(f64::to_bits), sizes)
         };
-        let (first, pose, [nrec, nfeat]) = run();
+        let mut rast = Rasterizer::default();
+        let (first, pose, [nrec, nfeat]) = run(&mut rast);
         let mut sizes: Vec<usize> = first.iter().map(|v| v.len()).collect();
         sizes.extend([nrec, nfeat]);
         assert!(sizes.iter().all(|&n| n >= 1 << 16), "{sizes:?}");
         assert!(first[0].iter().any(|&b| b != 0), "nothing rendered");
         for _ in 0..2 {
             for &n in &sizes {
-                pool::give(vec![f32::NAN; n]);
+                rast.recycle(Image {
+                    width: n,
+                    height: 1,
+                    channels: 1,
+                    data: vec![f32::NAN; n],
+                });
             }
-            let (again, pose2, _) = run();
+            let (again, pose2, _) = run(&mut rast);
             assert_eq!(first, again);
             assert_eq!(pose, pose2);
         }

@@ -2,16 +2,21 @@
 //! analytic backward (docs/CONVENTIONS.md §3). This is the reference every
 //! other backend is checked against.
 //!
-//! Stages, each a driver over a per-tile (or per-splat) kernel:
-//! - forward ([`forward`]): `project` (EWA, guard band, dilation) → `bin`
-//!   (16×16 tiles, total depth order, packed records) → [`forward_tile`]
+//! A [`Rasterizer`] value runs the stages and owns every buffer they reuse
+//! (see there); [`Backend`] names its implementation (the CPU one today).
+//!
+//! Stages (private modules), each a driver over a per-tile or per-splat
+//! kernel:
+//! - forward (`forward`): `project` (EWA, guard band, dilation) → `bin`
+//!   (16×16 tiles, total depth order, packed records) → `forward_tile`
 //!   (front-to-back compositing of one tile);
-//! - backward ([`backward`]): [`backward_tile`] (the compositing backward of
+//! - backward (`backward`): `backward_tile` (the compositing backward of
 //!   one tile) → `reduce` (fixed-order sums per Gaussian, projection
 //!   backward).
 //!
 //! Shared data layouts live in `layout`, the splat/window geometry both
-//! kernels use in `window`, small memory helpers in `mem`.
+//! kernels use in `window`, small memory helpers in `mem`, the float-buffer
+//! pool in `pool`.
 
 mod backward;
 mod backward_tile;
@@ -20,18 +25,21 @@ mod forward;
 mod forward_tile;
 mod layout;
 mod mem;
+mod pool;
 mod project;
+mod rasterizer;
 mod reduce;
 mod simd;
 mod window;
 
 pub use layout::TILE;
 pub use project::{DILATION, GUARD, NEAR};
+pub use rasterizer::{Backend, Rasterizer, Spare};
 
 use crate::geom::{Intrinsics, Pose};
 use crate::img::Image;
 use crate::map::{GaussianMap, MapGrads};
-use crate::{Error, Result, pool};
+use crate::{Error, Result};
 use bin::Bins;
 use layout::Layout;
 use window::TileWins;
@@ -100,7 +108,7 @@ pub struct GradRequest {
     pub pose: bool,
 }
 
-/// Result of [`render_backward`].
+/// Result of [`Rasterizer::render_backward`].
 #[derive(Clone, Debug, Default)]
 pub struct Gradients {
     /// Same layout as the map's parameter groups (when requested).
@@ -123,7 +131,9 @@ pub struct ForwardTimings {
 
 /// State kept from the forward for the backward (projection, binning, packed
 /// splat records and feature rows, each tile's windows, final transmittance
-/// and last contributor per pixel).
+/// and last contributor per pixel). Hand it back with
+/// [`Rasterizer::recycle`] when done, so the next render reuses its buffers
+/// (dropping it just frees them).
 #[derive(Clone, Debug, Default)]
 pub struct Saved {
     pub(crate) intr: Option<Intrinsics>,
@@ -147,38 +157,6 @@ pub struct Saved {
     pub(crate) wins: Vec<TileWins>,
     pub(crate) timings: ForwardTimings,
 }
-
-impl Drop for Saved {
-    fn drop(&mut self) {
-        // The big float buffers go back for the next frame's forward.
-        pool::give(std::mem::take(&mut self.records));
-        pool::give(std::mem::take(&mut self.feats));
-        pool::give(std::mem::take(&mut self.final_t));
-        // The index buffers go to the next render, whose binning, culling
-        // and rasterizer reuse their capacity.
-        *RECYCLED.lock().unwrap_or_else(|e| e.into_inner()) = Some(Recycled {
-            ids: std::mem::take(&mut self.ids),
-            bins: std::mem::take(&mut self.bins),
-            last: std::mem::take(&mut self.last),
-            wins: std::mem::take(&mut self.wins),
-        });
-    }
-}
-
-/// The index buffers of the last dropped [`Saved`]. A render loop (SLAM, a
-/// benchmark) would otherwise allocate them fresh every frame, and the
-/// allocator returns freed multi-MB blocks to the system: about 2,000 page
-/// faults per frame at 640×480 with 200k Gaussians. Every element is
-/// overwritten before use, so reuse never changes a result.
-#[derive(Default)]
-pub(crate) struct Recycled {
-    pub ids: Vec<u32>,
-    pub bins: Bins,
-    pub last: Vec<u32>,
-    pub wins: Vec<TileWins>,
-}
-
-pub(crate) static RECYCLED: std::sync::Mutex<Option<Recycled>> = std::sync::Mutex::new(None);
 
 impl Saved {
     /// Number of Gaussian–pixel blends the forward performed.
@@ -223,18 +201,16 @@ fn check_inputs(map: &GaussianMap, intr: &Intrinsics, pose_cw: &Pose) -> Result<
     Ok(())
 }
 
-/// Renders `map` seen by a camera with intrinsics `intr` and world-to-camera
-/// pose `pose_cw`. Images are `intr.width × intr.height`, background 0, with
-/// pixel centres at integer coordinates; depth images are in metres along the
-/// optical axis. Errors on an invalid map, intrinsics or pose.
+/// [`Rasterizer::render`] on a fresh CPU rasterizer: for one-shot callers
+/// and tests. A render loop should hold a [`Rasterizer`] (and recycle what
+/// it returns), so its buffers are reused from frame to frame.
 pub fn render(
     map: &GaussianMap,
     intr: &Intrinsics,
     pose_cw: &Pose,
     request: &RenderRequest,
 ) -> Result<(RenderOutput, Saved)> {
-    check_inputs(map, intr, pose_cw)?;
-    forward::forward(map, intr, pose_cw, request)
+    Rasterizer::default().render(map, intr, pose_cw, request)
 }
 
 /// The error [`GaussianMap::validate`] gives for `map`, for a map found
@@ -255,13 +231,8 @@ pub struct BackwardTimings {
     pub project: f64,
 }
 
-/// Backward pass: from `∂L/∂image` to the requested gradients. `saved` must
-/// come from [`render`] with the same map, camera and pose. Every given
-/// upstream image must have been rendered and have the rendered shape.
-/// Errors on invalid intrinsics or pose, a map of another size, non-finite
-/// geometry (means, log-scales, quaternions, opacity logits) or a zero
-/// quaternion; colours and semantic logits are not read here (the
-/// gradients use the values `render` checked and saved).
+/// [`Rasterizer::render_backward`] on a fresh CPU rasterizer (see
+/// [`render`]).
 pub fn render_backward(
     map: &GaussianMap,
     intr: &Intrinsics,
@@ -270,28 +241,17 @@ pub fn render_backward(
     grads: &ImageGrads,
     want: GradRequest,
 ) -> Result<Gradients> {
-    render_backward_timed(map, intr, pose_cw, saved, grads, want).map(|(g, _)| g)
+    Rasterizer::default().render_backward(map, intr, pose_cw, saved, grads, want)
 }
 
-/// [`render_backward`] that also reports where the time went.
-pub fn render_backward_timed(
-    map: &GaussianMap,
-    intr: &Intrinsics,
-    pose_cw: &Pose,
-    saved: &Saved,
-    grads: &ImageGrads,
-    want: GradRequest,
-) -> Result<(Gradients, BackwardTimings)> {
-    // Colours and semantic logits reach the gradients only through the
-    // feature rows in `saved` (checked by `render`); the backward reads the
-    // map's geometry, which the reduction checks as it goes (no separate
-    // scan of the map).
-    check_inputs(map, intr, pose_cw)?;
+/// Checks that `saved` comes from a render of `map` (its size) with `intr`
+/// and `pose_cw`.
+fn check_saved(map: &GaussianMap, intr: &Intrinsics, pose_cw: &Pose, saved: &Saved) -> Result<()> {
     if saved.intr != Some(*intr) || saved.pose != *pose_cw || saved.num_gaussians != map.len() {
         return Err(Error::invalid(
             "render backward",
             "`saved` comes from a render with another map size, camera or pose",
         ));
     }
-    backward::backward(map, intr, pose_cw, saved, grads, want)
+    Ok(())
 }

@@ -1,4 +1,4 @@
-//! EWA projection of 3D Gaussians to screen-space splats (SPEC §3) and its
+//! EWA projection of 3D Gaussians to screen-space splats (docs/CONVENTIONS.md §3) and its
 //! analytic backward.
 //!
 //! Conventions: camera axes x right, y down, z forward; pixel centres at

@@ -8,14 +8,10 @@
 use super::bin::Bins;
 use super::layout::{G_FEAT, G_O, G_PX, G_PY, G_QA, G_QB, G_QC, Layout};
 use super::mem::{self, PREFETCH_AHEAD};
+use super::pool::{par_zeroed, reuse_for_overwrite};
 use super::project::{self, Cam, ParamGrad, SplatGrad};
 use crate::map::{GaussianMap, MapGrads};
 use rayon::prelude::*;
-
-thread_local! {
-    /// Depth rank per projected splat, of the last reduction on this thread.
-    static RANK_SCRATCH: std::cell::RefCell<Vec<u32>> = const { std::cell::RefCell::new(Vec::new()) };
-}
 
 /// Splats per parallel task (fixed, so the split never depends on the pool).
 const CHUNK: usize = 2048;
@@ -117,6 +113,7 @@ fn segments(l: &Layout, feat_idx: &[usize]) -> Vec<Seg> {
 /// chunk, where the splats' parameters are read anyway).
 pub(crate) fn reduce(
     inp: &ReduceIn,
+    rank_scratch: &mut Vec<u32>,
     params: Option<&mut MapGrads>,
     want_pose: bool,
 ) -> (Option<[f64; 6]>, bool) {
@@ -131,13 +128,10 @@ pub(crate) fn reduce(
     // Visited in Gaussian-index order (the projected list's), so the map is
     // read and the gradients written in order; each splat finds its
     // instances through its depth rank.
-    // (Kept per thread: a fresh buffer this size every frame costs its
-    // page faults again. `order` is a permutation, so every entry is
-    // written.)
-    let mut rank_of = crate::pool::reuse_for_overwrite(
-        RANK_SCRATCH.with(|c| std::mem::take(&mut *c.borrow_mut())),
-        nvis,
-    );
+    // (`rank_scratch` is the rasterizer's: a fresh buffer this size every
+    // frame costs its page faults again. `order` is a permutation, so every
+    // entry is written.)
+    let mut rank_of = reuse_for_overwrite(std::mem::take(rank_scratch), nvis);
     for (rank, &pos) in bins.order.iter().enumerate() {
         rank_of[pos as usize] = rank as u32;
     }
@@ -195,7 +189,7 @@ pub(crate) fn reduce(
     };
     // Per-splat pose contributions, summed in order afterwards (f64).
     let mut poses: Vec<[f64; 6]> = if want_pose {
-        crate::pool::par_zeroed(nvis)
+        par_zeroed(nvis)
     } else {
         Vec::new()
     };
@@ -255,7 +249,7 @@ pub(crate) fn reduce(
             map.geometry_bad(base..id_end)
         })
         .reduce(|| false, |a, b| a | b);
-    RANK_SCRATCH.with(|c| *c.borrow_mut() = rank_of);
+    *rank_scratch = rank_of;
     let pose = want_pose.then(|| {
         let mut acc = [0.0f64; 6];
         for g in &poses {

@@ -1,5 +1,5 @@
 //! Mapping: Adam on every Gaussian parameter group over a keyframe window
-//! (SPEC §4). Each iteration renders one window frame drawn by a seeded
+//! (docs/CONVENTIONS.md §4). Each iteration renders one window frame drawn by a seeded
 //! ChaCha8 RNG and minimises
 //! `λ_D·mean|D_obs − D| + λ_C·((1 − w)·mean|I − I_obs| + w·(1 − SSIM)) + λ_S·L_sem`
 //! (w = 0.2), the depth term over valid sensor depth, the colour term over
@@ -15,7 +15,7 @@ use crate::loss::photometric::{Reduction, l1, ssim};
 use crate::loss::semantic::{SemanticConfig, SemanticInputs, semantic_loss};
 use crate::map::GaussianMap;
 use crate::optim::{AdamSettings, MapAdam, MapLearningRates};
-use crate::render::{GradRequest, ImageGrads, RenderRequest, render, render_backward};
+use crate::render::{GradRequest, ImageGrads, Rasterizer, RenderRequest};
 use crate::{Error, Result};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -72,6 +72,7 @@ fn scaled(img: Image, a: f32) -> Image {
 /// The mapping loss of `map` on keyframe `kf` and its image gradients.
 /// Returns the saved forward state for the backward.
 pub fn mapping_loss(
+    rast: &mut Rasterizer,
     map: &GaussianMap,
     intr: &Intrinsics,
     kf: &Keyframe,
@@ -89,7 +90,7 @@ pub fn mapping_loss(
         silhouette: false,
         semantics: labels.is_some(),
     };
-    let (out, saved) = render(map, intr, &kf.pose_cw, &req)?;
+    let (out, saved) = rast.render(map, intr, &kf.pose_cw, &req)?;
     let missing = || Error::internal("mapping render lacks a requested output");
     let rc = out.color.as_ref().ok_or_else(missing)?;
     let rd = out.depth.as_ref().ok_or_else(missing)?;
@@ -135,6 +136,7 @@ pub fn mapping_loss(
         + mcfg.lambda_semantic * terms.semantic;
     grads.color = Some(g_color);
     grads.depth = Some(g_depth);
+    rast.recycle(out);
     Ok((terms, grads, saved))
 }
 
@@ -142,6 +144,7 @@ pub fn mapping_loss(
 /// over `window`; each iteration renders `window[k]`, `k` drawn uniformly by
 /// `rng`. An empty window or map does nothing.
 pub fn map_round(
+    rast: &mut Rasterizer,
     map: &mut GaussianMap,
     intr: &Intrinsics,
     window: &[&Keyframe],
@@ -165,7 +168,7 @@ pub fn map_round(
         // u32 range: the same draw on every platform.
         let k = rng.random_range(0..window.len() as u32) as usize;
         let kf = window[k];
-        let (terms, grads, saved) = mapping_loss(map, intr, kf, mcfg, scfg)?;
+        let (terms, grads, saved) = mapping_loss(rast, map, intr, kf, mcfg, scfg)?;
         // The render's own timers split the call into render and loss.
         let mut call = 0.0;
         lap.lap(&mut call);
@@ -178,7 +181,7 @@ pub fn map_round(
         }
         st.last = terms;
         sum += terms.total;
-        let g = render_backward(
+        let g = rast.render_backward(
             map,
             intr,
             &kf.pose_cw,
@@ -194,6 +197,9 @@ pub fn map_round(
             Error::internal("render_backward gave no requested parameter gradients")
         })?;
         opt.step(map, &gp)?;
+        rast.recycle(gp);
+        rast.recycle(saved);
+        rast.recycle(grads);
         lap.lap(&mut times.optimiser);
         st.iterations = it + 1;
     }

@@ -140,7 +140,7 @@ pub fn run(
     let renders = if cfg.eval.renders {
         let rdir = dir.join("renders");
         std::fs::create_dir_all(&rdir).map_err(|e| Error::io(&rdir, e))?;
-        for (i, pose) in sys.trajectory_cw().iter().enumerate() {
+        for (i, pose) in sys.trajectory_cw().to_vec().iter().enumerate() {
             if is_eval_frame(i) {
                 let out = sys.render(pose)?;
                 write_renders(&rdir, i, &out, cfg.semantic.gamma)?;
@@ -160,7 +160,7 @@ pub fn run(
     phases.frames = timing.frames;
     phases.tracking_s = timing.tracking_seconds;
     phases.mapping_s = timing.mapping_seconds;
-    // Whole loop including frame loading (SPEC §5: frames / total wall time).
+    // Whole loop including frame loading (docs/CONVENTIONS.md §5: frames / total wall time).
     phases.total_s = timing.total_seconds + io_seconds;
     metrics.timing = Some(phases.summary());
     metrics.write_json(&dir.join("metrics.json"))?;

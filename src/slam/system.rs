@@ -14,7 +14,7 @@ use crate::eval::timing::Timer;
 use crate::geom::{Intrinsics, Pose};
 use crate::map::GaussianMap;
 use crate::map::gaussians::SeedOptions;
-use crate::render::{RenderOutput, RenderRequest, render};
+use crate::render::{Rasterizer, RenderOutput, RenderRequest};
 use crate::{Error, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -64,7 +64,7 @@ impl Timing {
         super::stages::breakdown(&self.track, &self.map, self.frames)
     }
 
-    /// Frames per second of tracking, mapping and the whole loop (SPEC §5).
+    /// Frames per second of tracking, mapping and the whole loop (docs/CONVENTIONS.md §5).
     pub fn fps(&self) -> (f64, f64, f64) {
         let f = self.frames as f64;
         let d = |s: f64| if s > 0.0 { f / s } else { f64::NAN };
@@ -88,6 +88,9 @@ pub struct System {
     timing: Timing,
     /// The last frame, kept until a later frame is mapped, for [`System::finish`].
     pending: Option<Keyframe>,
+    /// Renders for tracking, densification and mapping, reusing its
+    /// buffers from frame to frame.
+    rasterizer: Rasterizer,
 }
 
 impl System {
@@ -108,6 +111,7 @@ impl System {
             scene_radius: 0.0,
             timing: Timing::default(),
             pending: None,
+            rasterizer: Rasterizer::default(),
         })
     }
 
@@ -137,12 +141,12 @@ impl System {
 
     /// Renders the current map at a world-to-camera pose (every channel;
     /// semantics only when C > 0).
-    pub fn render(&self, pose_cw: &Pose) -> Result<RenderOutput> {
+    pub fn render(&mut self, pose_cw: &Pose) -> Result<RenderOutput> {
         let req = RenderRequest {
             semantics: self.map.num_classes > 0,
             ..RenderRequest::ALL
         };
-        Ok(render(&self.map, &self.intr, pose_cw, &req)?.0)
+        (self.rasterizer).render_images(&self.map, &self.intr, pose_cw, &req)
     }
 
     fn check_frame(&self, f: &Frame) -> Result<()> {
@@ -243,6 +247,7 @@ impl System {
                 prev
             };
             let tr = track(
+                &mut self.rasterizer,
                 &self.map,
                 &self.intr,
                 &frame.color,
@@ -325,6 +330,7 @@ impl System {
             mcfg.iterations = mcfg.first_iterations;
         }
         let stats = map_round(
+            &mut self.rasterizer,
             &mut self.map,
             &self.intr,
             &window,
@@ -370,7 +376,7 @@ impl System {
             silhouette: true,
             ..Default::default()
         };
-        let (out, _) = render(&self.map, &self.intr, &kf.pose_cw, &req)?;
+        let out = (self.rasterizer).render_images(&self.map, &self.intr, &kf.pose_cw, &req)?;
         let (Some(d), Some(s)) = (&out.depth, &out.silhouette) else {
             return Err(Error::internal(
                 "densification render lacks a requested output",

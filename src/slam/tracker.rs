@@ -1,4 +1,4 @@
-//! Camera tracking against a fixed map (SplaTAM, SPEC §4): Adam on the pose
+//! Camera tracking against a fixed map (SplaTAM, docs/CONVENTIONS.md §4): Adam on the pose
 //! tangent only, loss `w_D·Σ|D_obs − D| + w_C·Σ|I_obs − I|` over pixels with
 //! sensor depth and rendered silhouette above a threshold, a fixed number of
 //! iterations, and the pose with the lowest loss kept.
@@ -11,7 +11,7 @@ use crate::img::Image;
 use crate::loss::photometric::{Reduction, l1};
 use crate::map::GaussianMap;
 use crate::optim::{AdamSettings, PoseAdam};
-use crate::render::{GradRequest, ImageGrads, RenderRequest, render, render_backward};
+use crate::render::{GradRequest, ImageGrads, Rasterizer, RenderRequest};
 use crate::{Error, Result};
 
 /// Outcome of tracking one frame.
@@ -42,6 +42,7 @@ pub fn constant_velocity(prev2: &Pose, prev: &Pose) -> Pose {
 /// the silhouette; no gradient flows through it (SplaTAM detaches it too).
 #[allow(clippy::too_many_arguments)]
 fn loss_and_grads(
+    rast: &mut Rasterizer,
     map: &GaussianMap,
     intr: &Intrinsics,
     pose_cw: &Pose,
@@ -51,7 +52,7 @@ fn loss_and_grads(
     lap: &mut Timer,
     times: &mut TrackTimes,
 ) -> Result<(f64, usize, ImageGrads, crate::render::Saved)> {
-    let (out, saved) = render(map, intr, pose_cw, &RenderRequest::TRACKING)?;
+    let (out, saved) = rast.render(map, intr, pose_cw, &RenderRequest::TRACKING)?;
     lap.lap(&mut times.render);
     let (rc, rd, rs) = match (&out.color, &out.depth, &out.silhouette) {
         (Some(c), Some(d), Some(s)) => (c, d, s),
@@ -75,6 +76,7 @@ fn loss_and_grads(
         depth: Some(gd),
         ..Default::default()
     };
+    rast.recycle(out);
     lap.lap(&mut times.loss);
     Ok((loss, pixels, grads, saved))
 }
@@ -88,6 +90,7 @@ fn check_frame(intr: &Intrinsics, color: &Image, depth: &Image) -> Result<()> {
 /// Tracks one frame with the optimiser `cfg.optimizer` selects: [`track_adam`]
 /// (SplaTAM's schedule) or [`track_gauss_newton`].
 pub fn track(
+    rast: &mut Rasterizer,
     map: &GaussianMap,
     intr: &Intrinsics,
     color: &Image,
@@ -96,8 +99,10 @@ pub fn track(
     cfg: &TrackingConfig,
 ) -> Result<TrackResult> {
     match cfg.optimizer {
-        TrackOptimizer::Adam => track_adam(map, intr, color, depth, init_cw, cfg),
-        TrackOptimizer::GaussNewton => track_gauss_newton(map, intr, color, depth, init_cw, cfg),
+        TrackOptimizer::Adam => track_adam(rast, map, intr, color, depth, init_cw, cfg),
+        TrackOptimizer::GaussNewton => {
+            track_gauss_newton(rast, map, intr, color, depth, init_cw, cfg)
+        }
     }
 }
 
@@ -108,6 +113,7 @@ pub fn track(
 /// evaluated pose has pixels in the mask, `init_cw` is returned with
 /// `pixels = 0` and the caller decides.
 pub fn track_adam(
+    rast: &mut Rasterizer,
     map: &GaussianMap,
     intr: &Intrinsics,
     color: &Image,
@@ -130,8 +136,9 @@ pub fn track_adam(
     let mut lap = Timer::start();
     let mut times = TrackTimes::default();
     for it in 0..cfg.iterations {
-        let (loss, pixels, grads, saved) =
-            loss_and_grads(map, intr, &pose, color, depth, cfg, &mut lap, &mut times)?;
+        let (loss, pixels, grads, saved) = loss_and_grads(
+            rast, map, intr, &pose, color, depth, cfg, &mut lap, &mut times,
+        )?;
         if it == 0 {
             best.initial_loss = loss;
         }
@@ -144,7 +151,7 @@ pub fn track_adam(
         if it + 1 == cfg.iterations {
             break; // the last step would never be evaluated
         }
-        let g = render_backward(
+        let g = rast.render_backward(
             map,
             intr,
             &pose,
@@ -155,6 +162,8 @@ pub fn track_adam(
                 pose: true,
             },
         )?;
+        rast.recycle(saved);
+        rast.recycle(grads);
         lap.lap(&mut times.backward);
         let gp = g
             .pose
@@ -367,6 +376,7 @@ fn damped_step(ne: &Normal, lambda: f64) -> Option<[f64; 6]> {
 /// only: no backward pass. Returns the kept pose (the lowest loss seen with
 /// a non-empty mask), with the same conventions as [`track_adam`].
 pub fn track_gauss_newton(
+    rast: &mut Rasterizer,
     map: &GaussianMap,
     intr: &Intrinsics,
     color: &Image,
@@ -377,18 +387,19 @@ pub fn track_gauss_newton(
     check_frame(intr, color, depth)?;
     let mut lap = Timer::start();
     let mut times = TrackTimes::default();
-    let eval = |pose: &Pose, lap: &mut Timer, times: &mut TrackTimes| -> Result<Normal> {
-        let (out, _saved) = render(map, intr, pose, &RenderRequest::TRACKING)?;
+    let eval = |rast: &mut Rasterizer, pose: &Pose, lap: &mut Timer, times: &mut TrackTimes| {
+        let out = rast.render_images(map, intr, pose, &RenderRequest::TRACKING)?;
         lap.lap(&mut times.render);
         let (rc, rd, rs) = match (&out.color, &out.depth, &out.silhouette) {
             (Some(c), Some(d), Some(s)) => (c, d, s),
             _ => return Err(Error::internal("tracking render lacks a requested output")),
         };
         let ne = normal_equations(intr, rc, rd, rs, color, depth, cfg);
+        rast.recycle(out);
         lap.lap(&mut times.loss);
-        Ok(ne)
+        Ok::<Normal, crate::Error>(ne)
     };
-    let mut ne = eval(init_cw, &mut lap, &mut times)?;
+    let mut ne = eval(rast, init_cw, &mut lap, &mut times)?;
     let mut best = TrackResult {
         pose_cw: *init_cw,
         loss: ne.loss,
@@ -407,7 +418,7 @@ pub fn track_gauss_newton(
         };
         let pose = Pose::exp(&delta).compose(&best.pose_cw);
         lap.lap(&mut times.optimiser);
-        let cand = eval(&pose, &mut lap, &mut times)?;
+        let cand = eval(rast, &pose, &mut lap, &mut times)?;
         best.iterations += 1;
         if cand.pixels > 0 && cand.loss < best.loss {
             best.pose_cw = pose;

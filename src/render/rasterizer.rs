@@ -1,0 +1,344 @@
+//! The rasterizer value: the render backend and the memory it reuses from
+//! call to call. All scratch state of a render lives here (no process-wide
+//! pool, no thread-local buffers), so two rasterizers never share anything
+//! and a caller sees exactly what a render keeps.
+
+use super::bin::{self, Bins};
+use super::pool::BufferPool;
+use super::project::Splat;
+use super::window::TileWins;
+use super::{
+    BackwardTimings, GradRequest, Gradients, ImageGrads, RenderOutput, RenderRequest, Saved,
+    backward, check_inputs, check_saved, forward,
+};
+use crate::geom::{Intrinsics, Pose};
+use crate::img::Image;
+use crate::map::{GaussianMap, MapGrads};
+use crate::{Error, Result};
+
+/// Which implementation renders. Only the CPU tile rasterizer exists today;
+/// it is the reference every other backend is to be checked against bit
+/// for bit where the arithmetic allows, and within tolerance elsewhere.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Backend {
+    /// The CPU tile rasterizer of this module (rayon, SIMD where the CPU
+    /// has it; same bits for any thread count).
+    #[default]
+    Cpu,
+}
+
+impl Backend {
+    /// Every backend, in the order of [`Backend::name`]'s list.
+    pub const ALL: [Backend; 1] = [Backend::Cpu];
+
+    /// The name a config or command line gives it: `cpu`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Cpu => "cpu",
+        }
+    }
+}
+
+impl std::str::FromStr for Backend {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        Backend::ALL
+            .into_iter()
+            .find(|b| b.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Backend::ALL.iter().map(|b| b.name()).collect();
+                Error::config(
+                    "render.backend",
+                    format!("unknown backend `{s}` (one of: {})", names.join(", ")),
+                )
+            })
+    }
+}
+
+/// Renders Gaussian maps and differentiates the renders, reusing its
+/// buffers from call to call.
+///
+/// A fresh multi-MB buffer costs more in page faults than the work written
+/// into it, and a render loop (SLAM, a benchmark) renders frame after frame
+/// of the same size; so a rasterizer keeps the scratch of its last render
+/// (projection, compaction, binning, per-instance gradients) and a bounded
+/// pool of float buffers. What a render returns ([`RenderOutput`],
+/// [`Saved`], [`Gradients`]) and the upstream images given to the backward
+/// can be handed back with [`Rasterizer::recycle`] when the caller is done
+/// with them; a value that is simply dropped is freed. Reused buffers are
+/// always fully overwritten or zero-filled first, so results never depend
+/// on what was recycled.
+///
+/// ```
+/// use vcs_slam::render::{Rasterizer, RenderRequest};
+/// use vcs_slam::map::{GaussianMap, ScaleKind};
+/// use vcs_slam::{Intrinsics, Pose};
+///
+/// let mut map = GaussianMap::new(ScaleKind::Isotropic, 0);
+/// map.push([0.0, 0.0, 2.0], &[-3.0], [1.0, 0.0, 0.0, 0.0], 2.0, [1.0, 0.5, 0.0], &[], 0)?;
+/// let k = Intrinsics::new(50.0, 50.0, 31.5, 23.5, 64, 48)?;
+/// let mut rast = Rasterizer::default();
+/// for _ in 0..3 {
+///     let (out, saved) = rast.render(&map, &k, &Pose::IDENTITY, &RenderRequest::TRACKING)?;
+///     assert!(out.color.as_ref().unwrap().get(0, 32, 24) > 0.5);
+///     // Done with both: the next render reuses their buffers.
+///     rast.recycle(saved);
+///     rast.recycle(out);
+/// }
+/// # Ok::<(), vcs_slam::Error>(())
+/// ```
+pub struct Rasterizer {
+    engine: Engine,
+}
+
+/// The state of each backend.
+enum Engine {
+    Cpu(Box<Scratch>),
+}
+
+impl Default for Rasterizer {
+    /// A CPU rasterizer.
+    fn default() -> Self {
+        Self::new(Backend::Cpu)
+    }
+}
+
+impl std::fmt::Debug for Rasterizer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Rasterizer")
+            .field("backend", &self.backend())
+            .finish_non_exhaustive()
+    }
+}
+
+impl Rasterizer {
+    /// A rasterizer of the given backend, with no buffers yet.
+    pub fn new(backend: Backend) -> Self {
+        let engine = match backend {
+            Backend::Cpu => Engine::Cpu(Box::default()),
+        };
+        Self { engine }
+    }
+
+    /// Which backend renders.
+    pub fn backend(&self) -> Backend {
+        match self.engine {
+            Engine::Cpu(_) => Backend::Cpu,
+        }
+    }
+
+    /// Renders `map` seen by a camera with intrinsics `intr` and
+    /// world-to-camera pose `pose_cw`. Images are `intr.width × intr.height`,
+    /// background 0, with pixel centres at integer coordinates; depth images
+    /// are in metres along the optical axis (docs/CONVENTIONS.md §1, §3).
+    /// Returns the images and the state the backward needs. Errors on an
+    /// invalid map, intrinsics or pose.
+    pub fn render(
+        &mut self,
+        map: &GaussianMap,
+        intr: &Intrinsics,
+        pose_cw: &Pose,
+        request: &RenderRequest,
+    ) -> Result<(RenderOutput, Saved)> {
+        check_inputs(map, intr, pose_cw)?;
+        match &mut self.engine {
+            Engine::Cpu(sc) => forward::forward(sc, map, intr, pose_cw, request),
+        }
+    }
+
+    /// [`Rasterizer::render`] for a caller that needs no backward: the
+    /// saved state goes straight back to this rasterizer.
+    pub fn render_images(
+        &mut self,
+        map: &GaussianMap,
+        intr: &Intrinsics,
+        pose_cw: &Pose,
+        request: &RenderRequest,
+    ) -> Result<RenderOutput> {
+        let (out, saved) = self.render(map, intr, pose_cw, request)?;
+        self.recycle(saved);
+        Ok(out)
+    }
+
+    /// Backward pass: from `∂L/∂image` to the requested gradients. `saved`
+    /// must come from [`Rasterizer::render`] with the same map, camera and
+    /// pose. Every given upstream image must have been rendered and have the
+    /// rendered shape. Errors on invalid intrinsics or pose, a map of another
+    /// size, non-finite geometry (means, log-scales, quaternions, opacity
+    /// logits) or a zero quaternion; colours and semantic logits are not
+    /// read here (the gradients use the values `render` checked and saved).
+    pub fn render_backward(
+        &mut self,
+        map: &GaussianMap,
+        intr: &Intrinsics,
+        pose_cw: &Pose,
+        saved: &Saved,
+        grads: &ImageGrads,
+        want: GradRequest,
+    ) -> Result<Gradients> {
+        self.render_backward_timed(map, intr, pose_cw, saved, grads, want)
+            .map(|(g, _)| g)
+    }
+
+    /// [`Rasterizer::render_backward`] that also reports where the time went.
+    pub fn render_backward_timed(
+        &mut self,
+        map: &GaussianMap,
+        intr: &Intrinsics,
+        pose_cw: &Pose,
+        saved: &Saved,
+        grads: &ImageGrads,
+        want: GradRequest,
+    ) -> Result<(Gradients, BackwardTimings)> {
+        // Colours and semantic logits reach the gradients only through the
+        // feature rows in `saved` (checked by `render`); the backward reads
+        // the map's geometry, which the reduction checks as it goes (no
+        // separate scan of the map).
+        check_inputs(map, intr, pose_cw)?;
+        check_saved(map, intr, pose_cw, saved)?;
+        match &mut self.engine {
+            Engine::Cpu(sc) => backward::backward(sc, map, intr, pose_cw, saved, grads, want),
+        }
+    }
+
+    /// Takes back buffers the caller is done with — a [`Saved`], a
+    /// [`RenderOutput`], [`ImageGrads`], [`Gradients`], [`MapGrads`] or an
+    /// [`Image`] — for the next renders to reuse (the float pool is bounded;
+    /// what does not fit is freed).
+    pub fn recycle(&mut self, spare: impl Into<Spare>) {
+        let spare = spare.into();
+        match &mut self.engine {
+            Engine::Cpu(sc) => {
+                for v in spare.floats {
+                    sc.floats.give(v);
+                }
+                if let Some(index) = spare.index {
+                    sc.index = index;
+                }
+            }
+        }
+    }
+}
+
+/// Buffers handed back to a [`Rasterizer`] (see [`Rasterizer::recycle`]);
+/// made from the values a render returns.
+#[derive(Debug, Default)]
+pub struct Spare {
+    floats: Vec<Vec<f32>>,
+    index: Option<Recycled>,
+}
+
+impl From<Saved> for Spare {
+    fn from(s: Saved) -> Self {
+        Spare {
+            floats: vec![s.records, s.feats, s.final_t],
+            index: Some(Recycled {
+                ids: s.ids,
+                bins: s.bins,
+                last: s.last,
+                wins: s.wins,
+            }),
+        }
+    }
+}
+
+impl From<Image> for Spare {
+    fn from(im: Image) -> Self {
+        Spare {
+            floats: vec![im.data],
+            index: None,
+        }
+    }
+}
+
+/// The planes of up to five optional images.
+fn images(v: [Option<Image>; 5]) -> Spare {
+    Spare {
+        floats: v.into_iter().flatten().map(|im| im.data).collect(),
+        index: None,
+    }
+}
+
+impl From<RenderOutput> for Spare {
+    fn from(o: RenderOutput) -> Self {
+        images([o.color, o.depth, o.depth2, o.silhouette, o.semantics])
+    }
+}
+
+impl From<ImageGrads> for Spare {
+    fn from(g: ImageGrads) -> Self {
+        images([g.color, g.depth, g.depth2, g.silhouette, g.semantics])
+    }
+}
+
+impl From<MapGrads> for Spare {
+    fn from(g: MapGrads) -> Self {
+        Spare {
+            floats: vec![
+                g.means,
+                g.log_scales,
+                g.quats,
+                g.opacity_logits,
+                g.colors,
+                g.semantics,
+            ],
+            index: None,
+        }
+    }
+}
+
+impl From<Gradients> for Spare {
+    fn from(g: Gradients) -> Self {
+        g.params.map(Spare::from).unwrap_or_default()
+    }
+}
+
+/// The CPU backend's reusable memory. Every buffer is fully overwritten (or
+/// zero-filled where it grows) before use, so reuse never changes a result.
+#[derive(Debug, Default)]
+pub(crate) struct Scratch {
+    /// Large float buffers: records, feature rows, images, gradients.
+    pub floats: BufferPool,
+    /// The index buffers of the last recycled [`Saved`].
+    pub index: Recycled,
+    /// Per Gaussian, its splat or `None` (culled).
+    pub projected: Vec<Option<Splat>>,
+    /// The surviving splats, in Gaussian order.
+    pub splats: Vec<Splat>,
+    /// The binning's sort and scatter buffers.
+    pub bin: bin::Scratch,
+    /// Per-instance gradient records of the last backward.
+    pub inst_grads: Vec<f32>,
+    /// Depth rank per projected splat, of the last reduction.
+    pub rank_of: Vec<u32>,
+}
+
+/// The index buffers of a [`Saved`], for the next render's culling, binning
+/// and compositing to reuse: a render loop would otherwise allocate them
+/// fresh every frame, and the allocator returns freed multi-MB blocks to the
+/// system (about 2,000 page faults per frame at 640×480 with 200k
+/// Gaussians).
+#[derive(Debug, Default)]
+pub(crate) struct Recycled {
+    pub ids: Vec<u32>,
+    pub bins: Bins,
+    pub last: Vec<u32>,
+    pub wins: Vec<TileWins>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Backend names parse back, an unknown one is a config error naming
+    /// the key and the choices.
+    #[test]
+    fn backend_names_round_trip() {
+        for b in Backend::ALL {
+            assert_eq!(b.name().parse::<Backend>().unwrap(), b);
+            assert_eq!(Rasterizer::new(b).backend(), b);
+        }
+        let e = "wgpu".parse::<Backend>().unwrap_err().to_string();
+        assert!(e.contains("render.backend") && e.contains("cpu"), "{e}");
+    }
+}
