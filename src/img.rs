@@ -1,6 +1,8 @@
 //! A minimal planar `f32` image used for every rendered and observed image.
 //!
 //! Layout is channel-major ("planar"): `data[c * width * height + y * width + x]`.
+//! [`Image::view`] and [`LabelMap::view`] give zero-copy `ndarray` views
+//! with axes `(channel, row, column)` and `(row, column)`.
 //! Pixel (x, y) has its centre at integer coordinates (see docs/CONVENTIONS.md §1).
 
 use crate::{Error, Result};
@@ -147,6 +149,35 @@ impl Image {
         self.data[c * self.plane_len() + y * self.width + x]
     }
 
+    /// The image as a zero-copy `ndarray` view of shape
+    /// `(channels, height, width)`: element `[c, y, x]` is value (c, x, y),
+    /// the planar layout of [`Image::data`]. Errors when `data` does not
+    /// hold `channels · height · width` values.
+    pub fn view(&self) -> Result<ndarray::ArrayView3<'_, f32>> {
+        let shape = (self.channels, self.height, self.width);
+        ndarray::ArrayView3::from_shape(shape, &self.data).map_err(|e| self.shape_error(e))
+    }
+
+    /// [`Image::view`], mutable.
+    pub fn view_mut(&mut self) -> Result<ndarray::ArrayViewMut3<'_, f32>> {
+        let shape = (self.channels, self.height, self.width);
+        let err = self.shape_error("wrong length");
+        ndarray::ArrayViewMut3::from_shape(shape, &mut self.data).map_err(|_| err)
+    }
+
+    fn shape_error(&self, e: impl std::fmt::Display) -> Error {
+        Error::invalid(
+            "image",
+            format!(
+                "{} values for {}x{}x{} ({e})",
+                self.data.len(),
+                self.channels,
+                self.height,
+                self.width
+            ),
+        )
+    }
+
     /// Sets channel `c`, pixel (x, y).
     #[inline]
     pub fn set(&mut self, c: usize, x: usize, y: usize, v: f32) {
@@ -239,6 +270,23 @@ impl LabelMap {
         self.data[y * self.width + x]
     }
 
+    /// The labels as a zero-copy `ndarray` view of shape `(height, width)`:
+    /// element `[y, x]` is the id at pixel (x, y). Errors when `data` does
+    /// not hold `height · width` ids.
+    pub fn view(&self) -> Result<ndarray::ArrayView2<'_, u16>> {
+        ndarray::ArrayView2::from_shape((self.height, self.width), &self.data).map_err(|e| {
+            Error::invalid(
+                "label map",
+                format!(
+                    "{} ids for {}x{} ({e})",
+                    self.data.len(),
+                    self.width,
+                    self.height
+                ),
+            )
+        })
+    }
+
     /// Largest id present (0 for an empty or all-unlabelled map).
     pub fn max_id(&self) -> u16 {
         self.data.iter().copied().max().unwrap_or(0)
@@ -311,6 +359,32 @@ pub fn argmax_labels(logits: &Image, rule: ArgmaxRule) -> Result<LabelMap> {
 #[cfg(test)]
 mod argmax_tests {
     use super::*;
+
+    /// The views alias the data (no copy) with axes (channel, row, column)
+    /// for images and (row, column) for label maps.
+    #[test]
+    fn ndarray_views_are_zero_copy_with_documented_axes() {
+        let mut im = Image::zeros(4, 3, 2);
+        for (i, v) in im.data.iter_mut().enumerate() {
+            *v = i as f32;
+        }
+        let v = im.view().unwrap();
+        assert_eq!(v.shape(), &[2, 3, 4]);
+        assert_eq!(v.as_ptr(), im.data.as_ptr());
+        for (c, y, x) in [(0, 0, 0), (1, 2, 3), (0, 1, 2), (1, 0, 3)] {
+            assert_eq!(v[[c, y, x]], im.get(c, x, y));
+        }
+        im.view_mut().unwrap()[[1, 2, 0]] = -1.0;
+        assert_eq!(im.get(1, 0, 2), -1.0);
+        im.data.pop();
+        assert!(im.view().is_err());
+        let l = LabelMap::from_vec(3, 2, vec![0, 1, 2, 3, 4, 5]).unwrap();
+        let lv = l.view().unwrap();
+        assert_eq!(lv.shape(), &[2, 3]);
+        assert_eq!(lv.as_ptr(), l.data.as_ptr());
+        assert_eq!(lv[[1, 2]], l.get(2, 1));
+        assert!(LabelMap { width: 4, ..l }.view().is_err());
+    }
 
     /// Channel 0 is never chosen, ties go low, and the restricted rule
     /// keeps to the GT's classes except at unlabelled GT pixels.

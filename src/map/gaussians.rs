@@ -1,4 +1,4 @@
-//! Struct-of-arrays Gaussian map (SPEC §2).
+//! Struct-of-arrays Gaussian map (docs/CONVENTIONS.md §2).
 //!
 //! Every parameter group is one flat `Vec<f32>` so that optimisers and
 //! gradients can treat groups uniformly:
@@ -11,10 +11,14 @@
 //! | `opacity_logits` | 1            | opacity = sigmoid(logit)                       |
 //! | `colors`         | 3            | RGB in [0, 1], used directly (no SH)           |
 //! | `semantics`      | C            | semantic logits; channel k = class id k        |
+//!
+//! [`GaussianMap::views`] gives every group as a zero-copy `ndarray` view,
+//! one row per Gaussian.
 
 use crate::geom::{Intrinsics, Pose};
 use crate::img::{Image, LabelMap, NON_FINITE, non_finite_bits};
 use crate::{Error, Result};
+use ndarray::{ArrayView1, ArrayView2};
 
 /// Isotropic (one log-scale per Gaussian, as SplaTAM) or anisotropic (three).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -66,6 +70,24 @@ pub struct GaussianMap {
     pub added_at: Vec<u32>,
 }
 
+/// Zero-copy `ndarray` views of a [`GaussianMap`]'s parameter groups
+/// ([`GaussianMap::views`]): `[i, j]` is value `j` of Gaussian `i`.
+#[derive(Clone, Debug)]
+pub struct MapViews<'a> {
+    /// `(N, 3)`: centre x, y, z in world coordinates, metres.
+    pub means: ArrayView2<'a, f32>,
+    /// `(N, 1)` isotropic or `(N, 3)` anisotropic: log standard deviations.
+    pub log_scales: ArrayView2<'a, f32>,
+    /// `(N, 4)`: unnormalised quaternion (w, x, y, z).
+    pub quats: ArrayView2<'a, f32>,
+    /// `(N)`: opacity logits.
+    pub opacity_logits: ArrayView1<'a, f32>,
+    /// `(N, 3)`: RGB in [0, 1].
+    pub colors: ArrayView2<'a, f32>,
+    /// `(N, C)`: semantic logits, column k = class id k.
+    pub semantics: ArrayView2<'a, f32>,
+}
+
 /// Gradients (or any per-parameter quantity, e.g. Adam moments) laid out
 /// exactly like the parameter groups of a [`GaussianMap`].
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -92,7 +114,7 @@ impl MapGrads {
     }
 }
 
-/// Parameters of how new Gaussians are seeded from an RGB-D frame (SPEC §2).
+/// Parameters of how new Gaussians are seeded from an RGB-D frame (docs/CONVENTIONS.md §2).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SeedOptions {
     /// Logit given to the labelled class of a seeded Gaussian (others get 0).
@@ -132,6 +154,30 @@ impl GaussianMap {
     /// Number of Gaussians.
     pub fn len(&self) -> usize {
         self.opacity_logits.len()
+    }
+
+    /// Zero-copy `ndarray` views of every parameter group, one row per
+    /// Gaussian (axis 0 = Gaussian index, axis 1 = the group's values in
+    /// the order of the module table). Errors when a group's length is not
+    /// `len() ×` its per-Gaussian count.
+    pub fn views(&self) -> Result<MapViews<'_>> {
+        let n = self.len();
+        fn two<'a>(name: &str, v: &'a [f32], n: usize, k: usize) -> Result<ArrayView2<'a, f32>> {
+            ArrayView2::from_shape((n, k), v).map_err(|e| {
+                Error::invalid(
+                    "gaussian map",
+                    format!("group `{name}` has {} values for {n} × {k} ({e})", v.len()),
+                )
+            })
+        }
+        Ok(MapViews {
+            means: two("means", &self.means, n, 3)?,
+            log_scales: two("log_scales", &self.log_scales, n, self.scale_kind.dim())?,
+            quats: two("quats", &self.quats, n, 4)?,
+            opacity_logits: ArrayView1::from(&self.opacity_logits[..]),
+            colors: two("colors", &self.colors, n, 3)?,
+            semantics: two("semantics", &self.semantics, n, self.num_classes)?,
+        })
     }
 
     /// True when the map has no Gaussians.
@@ -357,7 +403,7 @@ impl GaussianMap {
         Ok(())
     }
 
-    /// Seeds Gaussians from an RGB-D frame the way SplaTAM does (SPEC §2):
+    /// Seeds Gaussians from an RGB-D frame the way SplaTAM does (docs/CONVENTIONS.md §2):
     /// one Gaussian per pixel with `depth > 0` and `mask` set (row-major,
     /// `None` = all pixels), visiting every `stride`-th pixel in x and y.
     /// Each goes at the back-projected point (world frame via `pose_cw⁻¹`),
@@ -441,6 +487,48 @@ impl GaussianMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The views alias the groups (no copy), one row per Gaussian.
+    #[test]
+    fn views_are_zero_copy_rows_per_gaussian() {
+        for (kind, c) in [(ScaleKind::Isotropic, 3), (ScaleKind::Anisotropic, 0)] {
+            let mut m = GaussianMap::new(kind, c);
+            for i in 0..4 {
+                let f = i as f32;
+                let ls = vec![-3.0 - f; kind.dim()];
+                let sem: Vec<f32> = (0..c).map(|k| f + 0.1 * k as f32).collect();
+                m.push(
+                    [f, 2.0 * f, 3.0],
+                    &ls,
+                    [1.0, f, 0.0, 0.0],
+                    f,
+                    [0.1, 0.2, f / 4.0],
+                    &sem,
+                    0,
+                )
+                .unwrap();
+            }
+            let v = m.views().unwrap();
+            assert_eq!(v.means.shape(), &[4, 3]);
+            assert_eq!(v.log_scales.shape(), &[4, kind.dim()]);
+            assert_eq!(v.quats.shape(), &[4, 4]);
+            assert_eq!(v.opacity_logits.shape(), &[4]);
+            assert_eq!(v.colors.shape(), &[4, 3]);
+            assert_eq!(v.semantics.shape(), &[4, c]);
+            assert_eq!(v.means.as_ptr(), m.means.as_ptr());
+            assert_eq!(v.semantics.as_ptr(), m.semantics.as_ptr());
+            assert_eq!(v.means[[2, 1]], 4.0);
+            assert_eq!(v.quats[[3, 1]], 3.0);
+            assert_eq!(v.opacity_logits[1], 1.0);
+            if c > 0 {
+                assert_eq!(v.semantics[[2, 1]], m.semantics[2 * c + 1]);
+            }
+            let mut bad = m.clone();
+            bad.colors.pop();
+            let e = bad.views().unwrap_err().to_string();
+            assert!(e.contains("colors"), "{e}");
+        }
+    }
 
     #[test]
     fn push_retain_validate() {
