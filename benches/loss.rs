@@ -1,4 +1,4 @@
-//! The full mapping loss and its image gradients (SPEC §4):
+//! The full mapping loss and its image gradients (docs/CONVENTIONS.md §4):
 //! `mean|D_obs − D| + 0.8·mean|I − I_obs| + 0.2·(1 − SSIM) + L_sem` with
 //! every VCS module on, at 320×240 and 640×480, C = 16 and C = 101.
 //! Run: `cargo bench --bench loss`.

@@ -57,7 +57,7 @@ pub struct IntrinsicsOverride {
     pub cy: f32,
 }
 
-/// The TUM RGB-D camera a sequence was recorded with (SPEC §6 intrinsics).
+/// The TUM RGB-D camera a sequence was recorded with (docs/CONVENTIONS.md §6 intrinsics).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum TumCamera {

@@ -21,7 +21,7 @@ use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// Replica's published camera (SPEC §6), valid at 1200x680 only.
+/// Replica's published camera (docs/CONVENTIONS.md §6), valid at 1200x680 only.
 const DEFAULT_K: (f32, f32, f32, f32, usize, usize) = (600.0, 600.0, 599.5, 339.5, 1200, 680);
 const DEFAULT_DEPTH_SCALE: f64 = 6553.5;
 

@@ -1,5 +1,5 @@
 //! Image resampling for the loaders, with the pixel-centre convention of
-//! SPEC §1: destination pixel `u` samples source coordinate
+//! docs/CONVENTIONS.md §1: destination pixel `u` samples source coordinate
 //! `(u + 0.5) * src / dst - 0.5`, which is what [`crate::Intrinsics::resized`]
 //! assumes. Depth and class ids are only ever resampled nearest (an
 //! interpolated depth at an edge is a surface that does not exist, an

@@ -21,7 +21,7 @@ use crate::Result;
 use crate::geom::{Intrinsics, Pose};
 use std::path::{Path, PathBuf};
 
-/// SPEC §6 intrinsics at the 1296x968 colour resolution (digits as published).
+/// docs/CONVENTIONS.md §6 intrinsics at the 1296x968 colour resolution (digits as published).
 #[allow(clippy::excessive_precision)]
 const DEFAULT_K: (f32, f32, f32, f32, usize, usize) =
     (1169.621094, 1167.105103, 646.295044, 489.927032, 1296, 968);

@@ -7,7 +7,7 @@
 //! ```
 //!
 //! Each rgb image is associated with the nearest depth image and the nearest
-//! ground-truth pose within `max_dt` seconds (SPEC §6, no interpolation).
+//! ground-truth pose within `max_dt` seconds (docs/CONVENTIONS.md §6, no interpolation).
 //! Rule for unmatched frames, printed at open with counts: an rgb image with
 //! no depth within `max_dt` is dropped (an RGB-D frame needs depth); one with
 //! no pose within `max_dt` is kept with `gt_pose_wc = None`. A sequence

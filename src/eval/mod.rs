@@ -1,7 +1,7 @@
 //! Metrics: trajectories (ATE, RPE), images (PSNR, SSIM, MS-SSIM, depth L1),
 //! semantics (mIoU protocols, boundary F1, depth-inconsistent mIoU, AUROC),
 //! timing, the `metrics.json` report, and the evaluation pipeline behind
-//! `vcs-slam eval`. Definitions follow SPEC §5; each module documents its own.
+//! `vcs-slam eval`. Definitions follow docs/CONVENTIONS.md §5; each module documents its own.
 
 pub mod auroc;
 pub mod boundary;
@@ -18,7 +18,7 @@ pub use semantic::MiouProtocol;
 pub use timing::{PhaseTimes, Timer};
 
 /// True for the frames that are rendered and evaluated: frame 0 and every
-/// `t` with `(t + 1) % 5 == 0` (SPEC §5; `t` = dataset frame index).
+/// `t` with `(t + 1) % 5 == 0` (docs/CONVENTIONS.md §5; `t` = dataset frame index).
 pub fn is_eval_frame(t: usize) -> bool {
     t == 0 || (t + 1) % 5 == 0
 }

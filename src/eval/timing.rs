@@ -1,4 +1,4 @@
-//! Wall-clock timing of the SLAM loop and the FPS figures of SPEC §5:
+//! Wall-clock timing of the SLAM loop and the FPS figures of docs/CONVENTIONS.md §5:
 //! tracking FPS = frames / tracking time, mapping FPS = frames / mapping time,
 //! SLAM FPS = frames / total time (all times in seconds of wall clock).
 

@@ -2,7 +2,7 @@
 //!
 //! Pixel-centre convention: pixel (u, v) has its centre at integer coordinates,
 //! so a centred principal point is `cx = (W - 1) / 2`. Projection and
-//! back-projection use the same convention (SPEC §1).
+//! back-projection use the same convention (docs/CONVENTIONS.md §1).
 
 use crate::{Error, Result};
 use glam::{Vec2, Vec3};

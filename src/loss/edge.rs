@@ -1,4 +1,4 @@
-//! SCEA: surface-coupled edge alignment (paper §III-C.2, SPEC §4).
+//! SCEA: surface-coupled edge alignment (paper §III-C.2, docs/CONVENTIONS.md §4).
 //!
 //! Building blocks on single planes (row-major `w×h` slices):
 //! - [`sobel`]: 3×3 Sobel responses with **replicate** padding (the value at

@@ -1,4 +1,4 @@
-//! Photometric and depth terms: masked L1 and SSIM (SPEC §4).
+//! Photometric and depth terms: masked L1 and SSIM (docs/CONVENTIONS.md §4).
 //!
 //! Both work on any planar [`Image`] (colour in [0, 1], depth in metres, ...)
 //! and return the value together with `∂value/∂pred`, an image of the same

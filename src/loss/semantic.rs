@@ -1,4 +1,4 @@
-//! The VCS semantic objective (paper §III-B–D, SPEC §4).
+//! The VCS semantic objective (paper §III-B–D, docs/CONVENTIONS.md §4).
 //!
 //! `L_sem = L_fid + λ_edge·L_edge` with
 //! `L_fid = (1/N_lab) Σ_p (1 − β(1 − ρ_p))·CE_p`, algebraically the paper's

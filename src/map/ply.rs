@@ -1,4 +1,4 @@
-//! 3DGS binary PLY map files (SPEC §7).
+//! 3DGS binary PLY map files (docs/CONVENTIONS.md §7).
 //!
 //! Layout: `format binary_little_endian 1.0`, one `vertex` element, every
 //! property `float`, in the standard order

@@ -30,7 +30,7 @@ pub struct AdamSettings {
 }
 
 impl Default for AdamSettings {
-    /// PyTorch's defaults except ε = 1e-15 (SplaTAM / SPEC §4).
+    /// PyTorch's defaults except ε = 1e-15 (SplaTAM / docs/CONVENTIONS.md §4).
     fn default() -> Self {
         Self {
             beta1: 0.9,
@@ -115,7 +115,7 @@ impl Adam {
     }
 }
 
-/// Learning rate of each Gaussian parameter group (SPEC §4 defaults).
+/// Learning rate of each Gaussian parameter group (docs/CONVENTIONS.md §4 defaults).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MapLearningRates {
     pub means: f64,

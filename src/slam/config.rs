@@ -1,5 +1,5 @@
-//! The SLAM configuration: one TOML document, every SPEC §4 constant a key
-//! with the SPEC default (SplaTAM's Replica settings, VCS-SLAM's N = 8).
+//! The SLAM configuration: one TOML document, every docs/CONVENTIONS.md §4 constant a key
+//! with the default of docs/CONVENTIONS.md §4 (SplaTAM's Replica settings, VCS-SLAM's N = 8).
 //!
 //! A config is resolved in three layers: a file (or the defaults), then an
 //! optional method preset ([`Preset`]), then `--set key.sub=value`
@@ -33,7 +33,7 @@ pub struct SlamConfig {
     pub eval: EvalConfig,
 }
 
-/// How Gaussians are created (SPEC §2).
+/// How Gaussians are created (docs/CONVENTIONS.md §2).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MapConfig {
@@ -60,7 +60,7 @@ impl Default for MapConfig {
     }
 }
 
-/// Tracking (every frame t ≥ 1), SPEC §4.
+/// Tracking (every frame t ≥ 1), docs/CONVENTIONS.md §4.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrackingConfig {
@@ -126,7 +126,7 @@ impl Default for TrackingConfig {
     }
 }
 
-/// Mapping (every `every` frames), SPEC §4.
+/// Mapping (every `every` frames), docs/CONVENTIONS.md §4.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MappingConfig {
@@ -188,7 +188,7 @@ impl Default for MappingConfig {
     }
 }
 
-/// Densification at the tracked pose, SPEC §4.
+/// Densification at the tracked pose, docs/CONVENTIONS.md §4.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DensifyConfig {
@@ -209,7 +209,7 @@ impl Default for DensifyConfig {
     }
 }
 
-/// Pruning after each mapping round, SPEC §4.
+/// Pruning after each mapping round, docs/CONVENTIONS.md §4.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PruneConfig {
@@ -233,7 +233,7 @@ impl Default for PruneConfig {
     }
 }
 
-/// Evaluation after the run. The eval frames are fixed by SPEC §5 (frame 0
+/// Evaluation after the run. The eval frames are fixed by docs/CONVENTIONS.md §5 (frame 0
 /// and every `t` with `(t + 1) % 5 == 0`, [`crate::eval::is_eval_frame`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -287,7 +287,7 @@ impl Default for SlamConfig {
     }
 }
 
-/// The method variants of the paper's ablation (SPEC §4).
+/// The method variants of the paper's ablation (docs/CONVENTIONS.md §4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Preset {
     /// VCSU + SCEA + CAUW, β = 0.7.

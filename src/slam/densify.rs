@@ -1,4 +1,4 @@
-//! Densification (SplaTAM's rule, SPEC §4) and pruning.
+//! Densification (SplaTAM's rule, docs/CONVENTIONS.md §4) and pruning.
 
 use crate::img::Image;
 use crate::map::GaussianMap;
@@ -7,7 +7,7 @@ use crate::map::GaussianMap;
 /// either `S < silhouette_threshold`, or `D > D_obs` with
 /// `|D_obs − D| > factor · median(|D_obs − D|)`. The median is taken over
 /// the valid-depth pixels (SplaTAM includes the invalid ones as zeros,
-/// which biases it low; SPEC §4 restricts the rule to `D_obs > 0`).
+/// which biases it low; docs/CONVENTIONS.md §4 restricts the rule to `D_obs > 0`).
 /// `depth` is the rendered (unnormalised) depth, metres.
 pub fn densify_mask(
     silhouette: &Image,

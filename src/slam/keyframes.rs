@@ -1,8 +1,8 @@
-//! Keyframes and the overlap-ranked mapping window (SPEC §4).
+//! Keyframes and the overlap-ranked mapping window (docs/CONVENTIONS.md §4).
 //!
 //! SplaTAM samples current-frame points, projects them into every keyframe,
 //! ranks keyframes by the share that lands inside the image, then shuffles
-//! the ranking away; we keep the ranking (SPEC §4), with ties broken by the
+//! the ranking away; we keep the ranking (docs/CONVENTIONS.md §4), with ties broken by the
 //! keyframe's age (older first) so the order is total.
 
 use crate::geom::{Intrinsics, Pose};

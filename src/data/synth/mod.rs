@@ -10,7 +10,7 @@
 //! [`Dataset`] for use without files.
 //!
 //! Frames: the world frame is the first camera's frame, so frame 0's
-//! camera-to-world pose is the identity (SPEC §1). Depth is metres along the
+//! camera-to-world pose is the identity (docs/CONVENTIONS.md §1). Depth is metres along the
 //! optical axis; labels are class ids of [`CLASS_NAMES`] (0 = unlabelled,
 //! never produced inside the closed room).
 

@@ -1,7 +1,7 @@
 //! Exact ray casting of colour, depth and labels, rayon-parallel over rows.
 //!
 //! The ray of pixel (u, v) passes through the pixel centre at integer
-//! coordinates (SPEC §1): camera-space direction `((u − cx)/fx, (v − cy)/fy, 1)`.
+//! coordinates (docs/CONVENTIONS.md §1): camera-space direction `((u − cx)/fx, (v − cy)/fy, 1)`.
 //! With that unnormalised direction the hit parameter `t` *is* the depth
 //! along the optical axis, so depth is exact up to f32 rounding. Labels come
 //! from the same centre ray. Colour averages `ss × ss` stratified sub-pixel
