@@ -465,7 +465,7 @@ fn camera_defaults_need_their_image_size() {
     let (ds, summary) = open_quiet(&tum(&d)).unwrap();
     assert!(summary.contains("no groundtruth.txt"), "{summary}");
     assert!((0..ds.len()).all(|i| ds.frame(i).unwrap().gt_pose_wc.is_none()));
-    // ScanNet without intrinsic_color.txt falls back to SPEC values at 1296x968 only.
+    // ScanNet without intrinsic_color.txt falls back to the published values (docs/CONVENTIONS.md §6) at 1296x968 only.
     let d = copy_fixture("scannet", "nointrinsic");
     std::fs::remove_file(d.join("intrinsic/intrinsic_color.txt")).unwrap();
     let e = open_err(&scannet(&d));

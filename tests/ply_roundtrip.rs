@@ -1,4 +1,4 @@
-//! PLY map files (SPEC §7): round trip, header layout, and rejection of
+//! PLY map files (docs/CONVENTIONS.md §7): round trip, header layout, and rejection of
 //! malformed, mistyped, truncated and non-finite files.
 
 use std::path::PathBuf;

@@ -2,7 +2,7 @@
 //! differences of the f64 reference (tests/raster_support), with the
 //! reference's per-pixel skip/stop/clamp decisions frozen at the base point:
 //! that is exactly the piecewise-smooth function the backward differentiates
-//! (SPEC §3), so no finite difference straddles a cutoff.
+//! (docs/CONVENTIONS.md §3), so no finite difference straddles a cutoff.
 
 mod raster_support;
 

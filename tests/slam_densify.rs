@@ -1,4 +1,4 @@
-//! Densification adds Gaussians exactly where SPEC §4's rule says, on a
+//! Densification adds Gaussians exactly where docs/CONVENTIONS.md §4's rule says, on a
 //! constructed case: a wall at 2 m mapped on its left three quarters, observed
 //! with a near object (1 m), a far patch (3 m) and a hole (no depth).
 

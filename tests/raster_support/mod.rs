@@ -1,5 +1,5 @@
 //! Test support: a slow, obvious f64 reference rasterizer (per pixel, every
-//! Gaussian, same total order and rules as SPEC §3), random scenes, finite
+//! Gaussian, same total order and rules as docs/CONVENTIONS.md §3), random scenes, finite
 //! differences and comparisons. Shared by the `raster_*` integration tests.
 #![allow(dead_code)]
 
