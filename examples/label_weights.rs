@@ -14,12 +14,12 @@
 //! Statistics run over pixels with an input label, a clean label and sensor
 //! depth; a label is "wrong" where input ≠ clean. The same statistics are
 //! also given for ρ computed from the silhouette-normalised ray distribution
-//! (`D/S`, `D2/S`), which SPEC's unnormalised convention does not use.
+//! (`D/S`, `D2/S`), which the unnormalised convention (docs/CONVENTIONS.md §3) does not use.
 
 use anyhow::{Context, bail};
 use vcs_slam::eval::auroc::auroc;
+use vcs_slam::img::{ArgmaxRule, argmax_labels};
 use vcs_slam::loss::semantic::{SemanticInputs, semantic_loss};
-use vcs_slam::slam::export::argmax_labels;
 use vcs_slam::slam::run::ensure_dataset;
 use vcs_slam::slam::{SlamConfig, System};
 
@@ -103,7 +103,8 @@ fn main() -> anyhow::Result<()> {
     for t in 0..frames.min(ds.len()) {
         let f = ds.frame(t)?;
         sys.process(&f)?;
-        let out = sys.render(&sys.trajectory_cw()[t])?;
+        let pose = sys.trajectory_cw()[t];
+        let out = sys.render(&pose)?;
         let (Some(labels), Some(clean)) = (f.labels.as_ref(), f.eval_labels.as_ref()) else {
             bail!("frame {t} has no input or no clean labels");
         };
@@ -142,7 +143,7 @@ fn main() -> anyhow::Result<()> {
         };
         let maps = rho_maps(depth, depth2)?;
         let rho_norm = rho_maps(&depth_n, &depth2_n)?.rho;
-        let pred = argmax_labels(logits);
+        let pred = argmax_labels(logits, ArgmaxRule::Labelled)?;
         let near = near_depth_edge(&f.depth);
         let mut fr = Split::default();
         let (mut map_bad, mut map_copy) = (0usize, 0usize);

@@ -1,7 +1,9 @@
 //! A minimal planar `f32` image used for every rendered and observed image.
 //!
 //! Layout is channel-major ("planar"): `data[c * width * height + y * width + x]`.
-//! Pixel (x, y) has its centre at integer coordinates (see SPEC §1).
+//! [`Image::view`] and [`LabelMap::view`] give zero-copy `ndarray` views
+//! with axes `(channel, row, column)` and `(row, column)`.
+//! Pixel (x, y) has its centre at integer coordinates (see docs/CONVENTIONS.md §1).
 
 use crate::{Error, Result};
 
@@ -80,14 +82,6 @@ pub struct Image {
     pub data: Vec<f32>,
 }
 
-impl Drop for Image {
-    fn drop(&mut self) {
-        // Large buffers go back to the renderer's pool (bounded) for the
-        // next frame's outputs; small ones are simply freed.
-        crate::pool::give(std::mem::take(&mut self.data));
-    }
-}
-
 impl Image {
     /// All-zero image.
     pub fn zeros(width: usize, height: usize, channels: usize) -> Self {
@@ -153,6 +147,35 @@ impl Image {
     #[inline]
     pub fn get(&self, c: usize, x: usize, y: usize) -> f32 {
         self.data[c * self.plane_len() + y * self.width + x]
+    }
+
+    /// The image as a zero-copy `ndarray` view of shape
+    /// `(channels, height, width)`: element `[c, y, x]` is value (c, x, y),
+    /// the planar layout of [`Image::data`]. Errors when `data` does not
+    /// hold `channels · height · width` values.
+    pub fn view(&self) -> Result<ndarray::ArrayView3<'_, f32>> {
+        let shape = (self.channels, self.height, self.width);
+        ndarray::ArrayView3::from_shape(shape, &self.data).map_err(|e| self.shape_error(e))
+    }
+
+    /// [`Image::view`], mutable.
+    pub fn view_mut(&mut self) -> Result<ndarray::ArrayViewMut3<'_, f32>> {
+        let shape = (self.channels, self.height, self.width);
+        let err = self.shape_error("wrong length");
+        ndarray::ArrayViewMut3::from_shape(shape, &mut self.data).map_err(|_| err)
+    }
+
+    fn shape_error(&self, e: impl std::fmt::Display) -> Error {
+        Error::invalid(
+            "image",
+            format!(
+                "{} values for {}x{}x{} ({e})",
+                self.data.len(),
+                self.channels,
+                self.height,
+                self.width
+            ),
+        )
     }
 
     /// Sets channel `c`, pixel (x, y).
@@ -247,9 +270,147 @@ impl LabelMap {
         self.data[y * self.width + x]
     }
 
+    /// The labels as a zero-copy `ndarray` view of shape `(height, width)`:
+    /// element `[y, x]` is the id at pixel (x, y). Errors when `data` does
+    /// not hold `height · width` ids.
+    pub fn view(&self) -> Result<ndarray::ArrayView2<'_, u16>> {
+        ndarray::ArrayView2::from_shape((self.height, self.width), &self.data).map_err(|e| {
+            Error::invalid(
+                "label map",
+                format!(
+                    "{} ids for {}x{} ({e})",
+                    self.data.len(),
+                    self.width,
+                    self.height
+                ),
+            )
+        })
+    }
+
     /// Largest id present (0 for an empty or all-unlabelled map).
     pub fn max_id(&self) -> u16 {
         self.data.iter().copied().max().unwrap_or(0)
+    }
+}
+
+/// Which classes [`argmax_labels`] may give a pixel.
+#[derive(Clone, Copy, Debug)]
+pub enum ArgmaxRule<'a> {
+    /// Any of the channels `1..C`: channel 0 ("unlabelled") is never
+    /// predicted. What a run exports (`sem_*.png`) and `vcs-slam render`
+    /// writes.
+    Labelled,
+    /// The channels `1..C` of the classes present in the frame's GT
+    /// (SGS-SLAM's visible-subset rule, docs/CONVENTIONS.md §5). Pixels
+    /// whose GT is unlabelled, and frames whose GT has no class below C,
+    /// fall back to [`ArgmaxRule::Labelled`].
+    PresentIn(&'a LabelMap),
+}
+
+/// Per-pixel argmax of the semantic logits `logits` (C ≥ 2 channels) under
+/// `rule`; ties go to the lowest class id. Errors on fewer than 2 channels,
+/// a non-finite logit, or a GT of another size.
+pub fn argmax_labels(logits: &Image, rule: ArgmaxRule) -> Result<LabelMap> {
+    let (w, h, c) = (logits.width, logits.height, logits.channels);
+    if c < 2 {
+        return Err(Error::invalid(
+            "semantic logits",
+            "need at least 2 channels",
+        ));
+    }
+    logits.check_finite("semantic logits")?;
+    let all: Vec<usize> = (1..c).collect();
+    // Per pixel, the candidate classes: `all`, or those present in the GT.
+    let (gt, allowed) = match rule {
+        ArgmaxRule::Labelled => (None, Vec::new()),
+        ArgmaxRule::PresentIn(gt) => {
+            if gt.width != w || gt.height != h {
+                return Err(Error::invalid(
+                    "semantic logits",
+                    format!("logits are {w}x{h}, GT labels {}x{}", gt.width, gt.height),
+                ));
+            }
+            let mut present = vec![false; c];
+            for &g in &gt.data {
+                if g != 0 && (g as usize) < c {
+                    present[g as usize] = true;
+                }
+            }
+            (Some(gt), (1..c).filter(|&k| present[k]).collect())
+        }
+    };
+    let n = logits.plane_len();
+    let data = (0..n)
+        .map(|i| {
+            let restricted = gt.is_some_and(|g| g.data[i] != 0) && !allowed.is_empty();
+            let set = if restricted { &allowed } else { &all };
+            let mut best = set[0];
+            for &k in &set[1..] {
+                if logits.data[k * n + i] > logits.data[best * n + i] {
+                    best = k;
+                }
+            }
+            best as u16
+        })
+        .collect();
+    LabelMap::from_vec(w, h, data)
+}
+
+#[cfg(test)]
+mod argmax_tests {
+    use super::*;
+
+    /// The views alias the data (no copy) with axes (channel, row, column)
+    /// for images and (row, column) for label maps.
+    #[test]
+    fn ndarray_views_are_zero_copy_with_documented_axes() {
+        let mut im = Image::zeros(4, 3, 2);
+        for (i, v) in im.data.iter_mut().enumerate() {
+            *v = i as f32;
+        }
+        let v = im.view().unwrap();
+        assert_eq!(v.shape(), &[2, 3, 4]);
+        assert_eq!(v.as_ptr(), im.data.as_ptr());
+        for (c, y, x) in [(0, 0, 0), (1, 2, 3), (0, 1, 2), (1, 0, 3)] {
+            assert_eq!(v[[c, y, x]], im.get(c, x, y));
+        }
+        im.view_mut().unwrap()[[1, 2, 0]] = -1.0;
+        assert_eq!(im.get(1, 0, 2), -1.0);
+        im.data.pop();
+        assert!(im.view().is_err());
+        let l = LabelMap::from_vec(3, 2, vec![0, 1, 2, 3, 4, 5]).unwrap();
+        let lv = l.view().unwrap();
+        assert_eq!(lv.shape(), &[2, 3]);
+        assert_eq!(lv.as_ptr(), l.data.as_ptr());
+        assert_eq!(lv[[1, 2]], l.get(2, 1));
+        assert!(LabelMap { width: 4, ..l }.view().is_err());
+    }
+
+    /// Channel 0 is never chosen, ties go low, and the restricted rule
+    /// keeps to the GT's classes except at unlabelled GT pixels.
+    #[test]
+    fn argmax_rules_skip_channel_zero_and_restrict_to_gt() {
+        // 3 pixels, 4 channels (planar).
+        let l = Image::from_vec(
+            3,
+            1,
+            4,
+            vec![9.0, 9.0, 9.0, 1.0, 0.5, 0.0, 1.0, 2.0, -1.0, 0.0, 0.0, 3.0],
+        )
+        .unwrap();
+        let all = argmax_labels(&l, ArgmaxRule::Labelled).unwrap();
+        assert_eq!(all.data, vec![1, 2, 3]);
+        let gt = LabelMap::from_vec(3, 1, vec![1, 2, 0]).unwrap();
+        let vis = argmax_labels(&l, ArgmaxRule::PresentIn(&gt)).unwrap();
+        // Pixel 1 may only take classes 1 or 2; pixel 2 (unlabelled) any.
+        assert_eq!(vis.data, vec![1, 2, 3]);
+        let gt2 = LabelMap::from_vec(3, 1, vec![2, 1, 1]).unwrap();
+        let vis2 = argmax_labels(&l, ArgmaxRule::PresentIn(&gt2)).unwrap();
+        assert_eq!(vis2.data, vec![1, 2, 1]);
+        let one = Image::zeros(3, 1, 1);
+        assert!(argmax_labels(&one, ArgmaxRule::Labelled).is_err());
+        let wrong = LabelMap::zeros(2, 1);
+        assert!(argmax_labels(&l, ArgmaxRule::PresentIn(&wrong)).is_err());
     }
 }
 

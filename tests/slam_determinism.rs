@@ -11,6 +11,7 @@ use vcs_slam::geom::Pose;
 use vcs_slam::map::GaussianMap;
 use vcs_slam::map::ScaleKind;
 use vcs_slam::map::gaussians::SeedOptions;
+use vcs_slam::render::Rasterizer;
 use vcs_slam::slam::keyframes::Keyframe;
 use vcs_slam::slam::mapper::map_round;
 use vcs_slam::slam::{SlamConfig, System};
@@ -108,7 +109,16 @@ fn window_culling_changes_no_bit() {
         mcfg.window_culling = culling;
         let mut m = map.clone();
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let st = map_round(&mut m, &intr, &window, &mcfg, &cfg.semantic, &mut rng).unwrap();
+        let st = map_round(
+            &mut Rasterizer::default(),
+            &mut m,
+            &intr,
+            &window,
+            &mcfg,
+            &cfg.semantic,
+            &mut rng,
+        )
+        .unwrap();
         (m, st.active)
     };
     let (culled, active) = round(true);
@@ -132,7 +142,16 @@ fn current_share_one_maps_only_the_current_frame() {
         mcfg.current_share = share;
         let mut m = map.clone();
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        map_round(&mut m, &intr, window, &mcfg, &cfg.semantic, &mut rng).unwrap();
+        map_round(
+            &mut Rasterizer::default(),
+            &mut m,
+            &intr,
+            window,
+            &mcfg,
+            &cfg.semantic,
+            &mut rng,
+        )
+        .unwrap();
         m
     };
     let only = round(&[&kfs[1]], 0.0);

@@ -57,7 +57,7 @@ pub struct IntrinsicsOverride {
     pub cy: f32,
 }
 
-/// The TUM RGB-D camera a sequence was recorded with (SPEC §6 intrinsics).
+/// The TUM RGB-D camera a sequence was recorded with (docs/CONVENTIONS.md §6 intrinsics).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum TumCamera {
@@ -146,8 +146,9 @@ impl DatasetConfig {
         }
     }
 
-    /// Checks the keys that do not depend on the files.
-    fn validate(&self) -> Result<()> {
+    /// Checks the keys that do not depend on the files (the one home of
+    /// every `dataset.*` range check); errors name the key.
+    pub fn validate(&self) -> Result<()> {
         if let Some(s) = self.depth_scale {
             if !s.is_finite() || s <= 0.0 {
                 return Err(Error::config(

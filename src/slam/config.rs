@@ -1,5 +1,5 @@
-//! The SLAM configuration: one TOML document, every SPEC §4 constant a key
-//! with the SPEC default (SplaTAM's Replica settings, VCS-SLAM's N = 8).
+//! The SLAM configuration: one TOML document, every docs/CONVENTIONS.md §4 constant a key
+//! with the default of docs/CONVENTIONS.md §4 (SplaTAM's Replica settings, VCS-SLAM's N = 8).
 //!
 //! A config is resolved in three layers: a file (or the defaults), then an
 //! optional method preset ([`Preset`]), then `--set key.sub=value`
@@ -33,7 +33,7 @@ pub struct SlamConfig {
     pub eval: EvalConfig,
 }
 
-/// How Gaussians are created (SPEC §2).
+/// How Gaussians are created (docs/CONVENTIONS.md §2).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MapConfig {
@@ -60,7 +60,7 @@ impl Default for MapConfig {
     }
 }
 
-/// Tracking (every frame t ≥ 1), SPEC §4.
+/// Tracking (every frame t ≥ 1), docs/CONVENTIONS.md §4.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrackingConfig {
@@ -126,7 +126,7 @@ impl Default for TrackingConfig {
     }
 }
 
-/// Mapping (every `every` frames), SPEC §4.
+/// Mapping (every `every` frames), docs/CONVENTIONS.md §4.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MappingConfig {
@@ -199,7 +199,7 @@ impl Default for MappingConfig {
     }
 }
 
-/// Densification at the tracked pose, SPEC §4.
+/// Densification at the tracked pose, docs/CONVENTIONS.md §4.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DensifyConfig {
@@ -220,7 +220,7 @@ impl Default for DensifyConfig {
     }
 }
 
-/// Pruning after each mapping round, SPEC §4.
+/// Pruning after each mapping round, docs/CONVENTIONS.md §4.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PruneConfig {
@@ -244,7 +244,7 @@ impl Default for PruneConfig {
     }
 }
 
-/// Evaluation after the run. The eval frames are fixed by SPEC §5 (frame 0
+/// Evaluation after the run. The eval frames are fixed by docs/CONVENTIONS.md §5 (frame 0
 /// and every `t` with `(t + 1) % 5 == 0`, [`crate::eval::is_eval_frame`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -302,7 +302,7 @@ impl Default for SlamConfig {
     }
 }
 
-/// The method variants of the paper's ablation (SPEC §4).
+/// The method variants of the paper's ablation (docs/CONVENTIONS.md §4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Preset {
     /// VCSU + SCEA + CAUW, β = 0.7.
@@ -503,14 +503,13 @@ impl SlamConfig {
                 Err(Error::config(key, "must be at least 1"))
             }
         }
-        let (t, m, d, p, s) = (
-            &self.tracking,
-            &self.mapping,
-            &self.densify,
-            &self.prune,
-            &self.semantic,
-        );
-        atleast1("dataset.stride", self.dataset.stride)?;
+        let (t, m, d, p) = (&self.tracking, &self.mapping, &self.densify, &self.prune);
+        // The dataset and semantic keys are checked where those configs
+        // are defined (one home per key).
+        self.dataset.validate()?;
+        self.semantic
+            .validate()
+            .map_err(|e| e.in_section("semantic"))?;
         atleast1("map.stride", self.map.stride)?;
         for (k, v) in [
             ("map.label_logit", self.map.label_logit),
@@ -563,17 +562,8 @@ impl SlamConfig {
         unit("prune.min_opacity", p.min_opacity as f64)?;
         pos("prune.max_scale_fraction", p.max_scale_fraction as f64)?;
         pos("prune.scene_radius_divisor", p.scene_radius_divisor as f64)?;
-        pos("semantic.sigma_vis", s.sigma_vis as f64)?;
-        unit("semantic.beta", s.beta as f64)?;
-        nonneg("semantic.gamma", s.gamma as f64)?;
-        nonneg("semantic.lambda_edge", s.lambda_edge as f64)?;
-        nonneg("semantic.tau_d", s.tau_d as f64)?;
         nonneg("eval.depth_threshold", self.eval.depth_threshold)?;
         nonneg("eval.boundary_tolerance", self.eval.boundary_tolerance)?;
-        if let Some(k) = &self.dataset.intrinsics {
-            crate::geom::Intrinsics::new(k.fx, k.fy, k.cx, k.cy, 1, 1)
-                .map_err(|e| Error::config("dataset.intrinsics", e.to_string()))?;
-        }
         Ok(())
     }
 

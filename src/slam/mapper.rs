@@ -1,5 +1,5 @@
 //! Mapping: Adam on every Gaussian parameter group over a keyframe window
-//! (SPEC §4). Each iteration renders one window frame drawn by a seeded
+//! (docs/CONVENTIONS.md §4). Each iteration renders one window frame drawn by a seeded
 //! ChaCha8 RNG and minimises
 //! `λ_D·mean|D_obs − D| + λ_C·((1 − w)·mean|I − I_obs| + w·(1 − SSIM)) + λ_S·L_sem`
 //! (w = 0.2), the depth term over valid sensor depth, the colour term over
@@ -15,9 +15,7 @@ use crate::loss::photometric::{Reduction, l1, ssim};
 use crate::loss::semantic::{SemanticConfig, SemanticInputs, semantic_loss};
 use crate::map::GaussianMap;
 use crate::optim::{AdamSettings, MapAdam, MapLearningRates};
-use crate::render::{
-    GradRequest, ImageGrads, RenderRequest, render, render_backward, visible_in_any,
-};
+use crate::render::{GradRequest, ImageGrads, Rasterizer, RenderRequest, visible_in_any};
 use crate::{Error, Result};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -77,6 +75,7 @@ fn scaled(img: Image, a: f32) -> Image {
 /// The mapping loss of `map` on keyframe `kf` and its image gradients.
 /// Returns the saved forward state for the backward.
 pub fn mapping_loss(
+    rast: &mut Rasterizer,
     map: &GaussianMap,
     intr: &Intrinsics,
     kf: &Keyframe,
@@ -94,8 +93,8 @@ pub fn mapping_loss(
         silhouette: false,
         semantics: labels.is_some(),
     };
-    let (out, saved) = render(map, intr, &kf.pose_cw, &req)?;
-    let missing = || Error::invalid("render", "mapping outputs missing");
+    let (out, saved) = rast.render(map, intr, &kf.pose_cw, &req)?;
+    let missing = || Error::internal("mapping render lacks a requested output");
     let rc = out.color.as_ref().ok_or_else(missing)?;
     let rd = out.depth.as_ref().ok_or_else(missing)?;
     let valid: Vec<bool> = kf.depth.data.iter().map(|&d| d > 0.0).collect();
@@ -140,6 +139,7 @@ pub fn mapping_loss(
         + mcfg.lambda_semantic * terms.semantic;
     grads.color = Some(g_color);
     grads.depth = Some(g_depth);
+    rast.recycle(out);
     Ok((terms, grads, saved))
 }
 
@@ -152,6 +152,7 @@ pub fn mapping_loss(
 /// others would get zero gradients throughout, hence zero Adam steps, so
 /// the result is the same bits with less projection and optimiser work.
 pub fn map_round(
+    rast: &mut Rasterizer,
     map: &mut GaussianMap,
     intr: &Intrinsics,
     window: &[&Keyframe],
@@ -160,7 +161,7 @@ pub fn map_round(
     rng: &mut ChaCha8Rng,
 ) -> Result<MappingStats> {
     if window.is_empty() || map.is_empty() || !mcfg.window_culling {
-        return map_round_on(map, intr, window, mcfg, scfg, rng);
+        return map_round_on(rast, map, intr, window, mcfg, scfg, rng);
     }
     let mut lap = Timer::start();
     let mut cull = 0.0;
@@ -172,8 +173,8 @@ pub fn map_round(
     let mut sub = (idx.len() < map.len()).then(|| map.gather(&idx));
     lap.lap(&mut cull);
     let mut st = match sub.as_mut() {
-        Some(sub) => map_round_on(sub, intr, window, mcfg, scfg, rng)?,
-        None => map_round_on(map, intr, window, mcfg, scfg, rng)?,
+        Some(sub) => map_round_on(rast, sub, intr, window, mcfg, scfg, rng)?,
+        None => map_round_on(rast, map, intr, window, mcfg, scfg, rng)?,
     };
     let mut lap = Timer::start();
     if let Some(sub) = &sub {
@@ -186,6 +187,7 @@ pub fn map_round(
 
 /// [`map_round`] on every Gaussian of `map`.
 fn map_round_on(
+    rast: &mut Rasterizer,
     map: &mut GaussianMap,
     intr: &Intrinsics,
     window: &[&Keyframe],
@@ -221,7 +223,7 @@ fn map_round_on(
             rng.random_range(0..window.len() as u32) as usize
         };
         let kf = window[k];
-        let (terms, grads, saved) = mapping_loss(map, intr, kf, mcfg, scfg)?;
+        let (terms, grads, saved) = mapping_loss(rast, map, intr, kf, mcfg, scfg)?;
         // The render's own timers split the call into render and loss.
         let mut call = 0.0;
         lap.lap(&mut call);
@@ -234,7 +236,7 @@ fn map_round_on(
         }
         st.last = terms;
         sum += terms.total;
-        let g = render_backward(
+        let g = rast.render_backward(
             map,
             intr,
             &kf.pose_cw,
@@ -246,10 +248,13 @@ fn map_round_on(
             },
         )?;
         lap.lap(&mut times.backward);
-        let gp = g
-            .params
-            .ok_or_else(|| Error::invalid("render_backward", "parameter gradients missing"))?;
+        let gp = g.params.ok_or_else(|| {
+            Error::internal("render_backward gave no requested parameter gradients")
+        })?;
         opt.step(map, &gp)?;
+        rast.recycle(gp);
+        rast.recycle(saved);
+        rast.recycle(grads);
         lap.lap(&mut times.optimiser);
         st.iterations = it + 1;
     }
