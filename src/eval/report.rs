@@ -90,6 +90,14 @@ impl Metrics {
         std::fs::write(path, s + "\n").map_err(|e| Error::io(path, e))
     }
 
+    /// Reads a `metrics.json` written by [`Metrics::write_json`]; its
+    /// `null`s (non-finite values) read back as NaN.
+    pub fn read_json(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        crate::serde_util::from_json_null_as_nan(&text)
+            .map_err(|e| Error::parse(path, None, format!("not a metrics record: {e}")))
+    }
+
     /// Like [`Metrics::write_json`], but when `self.timing` is `None` and
     /// `path` already holds a `timing` record (written by the SLAM run), that
     /// record is kept, so `vcs-slam eval` does not erase the run's FPS.
@@ -114,6 +122,18 @@ impl Metrics {
 
     /// A two-column plain-text table of the headline numbers.
     pub fn table(&self) -> String {
+        let rows = self.rows();
+        let w = rows.iter().map(|r| r.0.chars().count()).max().unwrap_or(0);
+        let mut out = String::new();
+        for (k, v) in rows {
+            let pad = w - k.chars().count();
+            let _ = writeln!(out, "{k}{}  {v}", " ".repeat(pad));
+        }
+        out
+    }
+
+    /// The rows of [`Metrics::table`]: (name with unit, formatted value).
+    pub fn rows(&self) -> Vec<(String, String)> {
         let mut rows: Vec<(String, String)> = vec![
             ("dataset".into(), self.dataset.clone()),
             ("frames".into(), self.frames.to_string()),
@@ -206,13 +226,7 @@ impl Metrics {
                 ),
             );
         }
-        let w = rows.iter().map(|r| r.0.chars().count()).max().unwrap_or(0);
-        let mut out = String::new();
-        for (k, v) in rows {
-            let pad = w - k.chars().count();
-            let _ = writeln!(out, "{k}{}  {v}", " ".repeat(pad));
-        }
-        out
+        rows
     }
 }
 
@@ -224,5 +238,76 @@ fn num(v: f64, decimals: usize) -> String {
         if v > 0.0 { "inf".into() } else { "-inf".into() }
     } else {
         format!("{v:.decimals$}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::trajectory::ErrorStats;
+
+    #[test]
+    fn json_round_trip_reads_null_back_as_nan_and_none() {
+        let stats = ErrorStats {
+            rmse: 1.5,
+            mean: f64::NAN,
+            median: 0.25,
+            max: 2.0,
+            count: 3,
+        };
+        let frame = FrameImageMetrics {
+            frame: 4,
+            psnr: f64::INFINITY,
+            psnr_splatam_compat: 30.0,
+            ssim: 0.9,
+            ms_ssim: None,
+            depth_l1_cm: 0.5,
+        };
+        let m = Metrics {
+            dataset: "d".into(),
+            frames: 5,
+            trajectory: Some(TrajectoryMetrics {
+                ate: Ate {
+                    cm: stats,
+                    splatam_compat_cm: 0.1,
+                },
+                rpe: None,
+                poses_evaluated: 5,
+                frames_without_gt: 0,
+                max_dt_s: 0.02,
+            }),
+            rendering: Some(RenderMetrics {
+                eval_frames: 1,
+                psnr: f64::INFINITY,
+                psnr_splatam_compat: 30.0,
+                ssim: 0.9,
+                ms_ssim: Some(0.8),
+                depth_l1_cm: 0.5,
+                per_frame: vec![frame],
+            }),
+            semantic: None,
+            timing: None,
+        };
+        let dir = std::env::temp_dir().join(format!("vcs_metrics_rt_{}", std::process::id()));
+        let p = dir.join("metrics.json");
+        m.write_json(&p).unwrap();
+        // Plain serde cannot read the nulls back; read_json can.
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert!(serde_json::from_str::<Metrics>(&text).is_err());
+        let back = Metrics::read_json(&p).unwrap();
+        let t = back.trajectory.as_ref().unwrap();
+        assert!(t.ate.cm.mean.is_nan());
+        assert_eq!((t.ate.cm.rmse, t.ate.cm.count, t.rpe), (1.5, 3, None));
+        let r = back.rendering.as_ref().unwrap();
+        assert!(r.psnr.is_nan() && r.per_frame[0].psnr.is_nan());
+        assert_eq!((r.ms_ssim, r.per_frame[0].ms_ssim), (Some(0.8), None));
+        assert_eq!(r.per_frame[0].depth_l1_cm, 0.5);
+        std::fs::write(&p, "{\"dataset\": 3}").unwrap();
+        let e = Metrics::read_json(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("metrics.json") && e.contains("not a metrics record"),
+            "{e}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

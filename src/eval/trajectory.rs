@@ -8,7 +8,7 @@
 use crate::geom::Pose;
 use crate::geom::tum::{Stamped, associate};
 use crate::{Error, Result};
-use glam::{DMat3, DVec3};
+use glam::{DMat3, DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
 /// Summary statistics of a list of non-negative errors.
@@ -144,12 +144,56 @@ pub struct Ate {
     pub splatam_compat_cm: f64,
 }
 
-/// ATE of `est` against `gt` (both camera-to-world, paired by index).
-pub fn ate(gt: &[Pose], est: &[Pose]) -> Result<Ate> {
+/// The ATE alignment of a trajectory pair, pose by pose: what [`ate`]
+/// summarises, kept per pose for plots.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AlignedPoses {
+    /// Rigid transform taking estimated camera centres onto GT (world frame).
+    pub alignment: RigidAlignment,
+    /// Aligned estimated camera centres, metres (GT world frame).
+    pub est_centres: Vec<DVec3>,
+    /// Per pose: `|c_gt − (R c_est + t)|`, metres.
+    pub position_m: Vec<f64>,
+    /// Per pose: angle of `R_gt⁻¹ (R R_est)`, degrees (evo's APE rotation part).
+    pub rotation_deg: Vec<f64>,
+}
+
+/// Aligns `est` onto `gt` (both camera-to-world, paired by index) as [`ate`]
+/// does and returns the per-pose errors.
+pub fn align_poses(gt: &[Pose], est: &[Pose]) -> Result<AlignedPoses> {
     check_pairs(gt, est)?;
     let gc: Vec<DVec3> = gt.iter().map(|p| p.translation).collect();
     let ec: Vec<DVec3> = est.iter().map(|p| p.translation).collect();
-    let cm = ErrorStats::from_errors(&aligned_errors(&ec, &gc)?)?.scaled(100.0);
+    let alignment = umeyama_rigid(&ec, &gc)?;
+    let est_centres: Vec<DVec3> = ec.iter().map(|&c| alignment.apply(c)).collect();
+    let position_m = est_centres
+        .iter()
+        .zip(&gc)
+        .map(|(e, g)| (*g - *e).length())
+        .collect();
+    let r = DQuat::from_mat3(&alignment.rotation);
+    let rotation_deg = gt
+        .iter()
+        .zip(est)
+        .map(|(g, e)| {
+            let d = Pose {
+                rotation: g.rotation.inverse() * r * e.rotation,
+                translation: DVec3::ZERO,
+            };
+            d.rotation_angle().to_degrees()
+        })
+        .collect();
+    Ok(AlignedPoses {
+        alignment,
+        est_centres,
+        position_m,
+        rotation_deg,
+    })
+}
+
+/// ATE of `est` against `gt` (both camera-to-world, paired by index).
+pub fn ate(gt: &[Pose], est: &[Pose]) -> Result<Ate> {
+    let cm = ErrorStats::from_errors(&align_poses(gt, est)?.position_m)?.scaled(100.0);
     // Compat: translation columns of T_cw = (T_wc0⁻¹ T_wc)⁻¹ for both.
     let w2c_t = |traj: &[Pose]| -> Vec<DVec3> {
         let inv0 = traj[0].inverse();
@@ -209,6 +253,16 @@ pub struct Rpe {
 /// G = GT and P = estimate (camera-to-world); translation error `|t(E)|`,
 /// rotation error `angle(E)`. No alignment (RPE is frame invariant). Needs ≥ 2 poses.
 pub fn rpe(gt: &[Pose], est: &[Pose]) -> Result<Rpe> {
+    let (te, re) = rpe_steps(gt, est)?;
+    Ok(Rpe {
+        translation_cm: ErrorStats::from_errors(&te)?,
+        rotation_deg: ErrorStats::from_errors(&re)?,
+    })
+}
+
+/// The per-step errors [`rpe`] summarises: for step i → i+1 (entry i), the
+/// translation error in cm and the rotation error in degrees.
+pub fn rpe_steps(gt: &[Pose], est: &[Pose]) -> Result<(Vec<f64>, Vec<f64>)> {
     check_pairs(gt, est)?;
     if gt.len() < 2 {
         return Err(Error::invalid(
@@ -224,10 +278,7 @@ pub fn rpe(gt: &[Pose], est: &[Pose]) -> Result<Rpe> {
         te.push(e.translation.length() * 100.0);
         re.push(e.rotation_angle().to_degrees());
     }
-    Ok(Rpe {
-        translation_cm: ErrorStats::from_errors(&te)?,
-        rotation_deg: ErrorStats::from_errors(&re)?,
-    })
+    Ok((te, re))
 }
 
 /// Pairs each GT entry with the estimate nearest in time (within `max_dt` s).
@@ -313,6 +364,50 @@ mod tests {
                 .all(|v| *v < 1e-12)
         );
         assert!((a.translation - t).length() < 1e-12);
+    }
+
+    #[test]
+    fn aligned_poses_undo_a_rigid_motion_and_keep_a_rotation_error() {
+        let gt: Vec<Pose> = (0..12)
+            .map(|i| {
+                let s = i as f64;
+                Pose::exp(&[
+                    0.1 * s,
+                    0.02 * s * s,
+                    -0.05 * s,
+                    0.03 * s,
+                    -0.02 * s,
+                    0.01 * s,
+                ])
+            })
+            .collect();
+        // The estimate is GT in another world frame: every error is 0.
+        let m = Pose::exp(&[0.4, -1.0, 2.0, 0.3, 0.5, -0.2]);
+        let est: Vec<Pose> = gt.iter().map(|g| m.compose(g)).collect();
+        let a = align_poses(&gt, &est).unwrap();
+        assert!(a.position_m.iter().all(|e| *e < 1e-9), "{:?}", a.position_m);
+        // 2 acos|w| resolves angles to about 1e-6 degrees.
+        assert!(
+            a.rotation_deg.iter().all(|e| *e < 1e-5),
+            "{:?}",
+            a.rotation_deg
+        );
+        assert!((a.est_centres[5] - gt[5].translation).length() < 1e-9);
+        // Turning one camera about its own centre adds exactly that angle.
+        let mut est2 = est.clone();
+        est2[3] = est2[3].compose(&Pose::exp(&[0.0, 0.0, 0.0, 0.0, 0.1, 0.0]));
+        let b = align_poses(&gt, &est2).unwrap();
+        assert!((b.rotation_deg[3] - 0.1f64.to_degrees()).abs() < 1e-5);
+        assert!(b.position_m[3] < 1e-9 && b.rotation_deg[4] < 1e-5);
+        // ate() summarises the same errors; rpe_steps has one entry per step.
+        let ate_cm = ate(&gt, &est2).unwrap().cm;
+        let direct = ErrorStats::from_errors(&b.position_m)
+            .unwrap()
+            .scaled(100.0);
+        assert_eq!(ate_cm, direct);
+        let (te, re) = rpe_steps(&gt, &est2).unwrap();
+        assert_eq!((te.len(), re.len()), (11, 11));
+        assert!(re[2] > 5.0 && re[0] < 1e-5);
     }
 
     #[test]
