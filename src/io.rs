@@ -190,10 +190,21 @@ pub fn palette(k: u16) -> [u8; 3] {
 
 /// Writes a label map in palette colours as an 8-bit RGB PNG (for viewing).
 pub fn write_palette_png(path: &Path, labels: &LabelMap) -> Result<()> {
-    ensure_parent(path)?;
     let buf: Vec<u8> = labels.data.iter().flat_map(|&k| palette(k)).collect();
-    ImageBuffer::<Rgb<u8>, _>::from_raw(labels.width as u32, labels.height as u32, buf)
-        .expect("buffer size matches")
+    write_rgb8_png(path, labels.width, labels.height, buf)
+}
+
+/// Writes interleaved 8-bit RGB (`3 · width · height` bytes, row-major) as PNG.
+pub fn write_rgb8_png(path: &Path, width: usize, height: usize, rgb: Vec<u8>) -> Result<()> {
+    ensure_parent(path)?;
+    if rgb.len() != 3 * width * height {
+        return Err(Error::image(
+            path,
+            format!("{} bytes for a {width}x{height} RGB image", rgb.len()),
+        ));
+    }
+    ImageBuffer::<Rgb<u8>, _>::from_raw(width as u32, height as u32, rgb)
+        .expect("buffer size checked")
         .save(path)
         .map_err(|e| Error::image(path, format!("cannot write: {e}")))
 }

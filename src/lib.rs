@@ -20,6 +20,7 @@ pub mod map;
 pub mod optim;
 mod pool;
 pub mod render;
+pub mod report;
 mod serde_util;
 pub mod slam;
 

@@ -35,6 +35,9 @@ enum Cmd {
     Synth(cli::synth::Args),
     /// Evaluate an estimated trajectory (and renders) against a dataset.
     Eval(cli::eval::Args),
+    /// Write the visual report (plots, contact sheets, index.html) of a
+    /// finished run into RUN_DIR/report/.
+    Report(cli::report::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -51,5 +54,6 @@ fn main() -> anyhow::Result<()> {
         Cmd::Render(a) => cli::render::main(a),
         Cmd::Synth(a) => cli::synth::main(a),
         Cmd::Eval(a) => cli::eval::main(a),
+        Cmd::Report(a) => cli::report::main(a),
     }
 }

@@ -1,6 +1,7 @@
 //! `vcs-slam ablate` end to end on the tiny Replica fixture: the tables are
 //! written, hold one row per requested method, and the "Reproduce" line
-//! names every non-default option so it really reproduces the run.
+//! names every non-default option so it really reproduces the run; the
+//! tables' bar charts are written and linked.
 
 use std::path::Path;
 use std::process::Command;
@@ -50,5 +51,14 @@ fn ablate_writes_tables_with_a_reproducing_command() {
     assert_eq!(md.matches("| With all modules (full) |").count(), 1, "{md}");
     assert!(!md.contains("without VCSU"), "{md}");
     assert!(md.contains("| SCEA | Boundary F1"), "{md}");
+    // One bar chart per table, linked from the Markdown; each run has its report.
+    for chart in ["ablation.png", "mechanism.png", "speed.png"] {
+        assert!(runs.join("charts").join(chart).is_file(), "{chart} missing");
+        assert!(
+            md.contains(&format!("](charts/{chart})")),
+            "{chart} not linked: {md}"
+        );
+    }
+    assert!(runs.join("replica-full/report/index.html").is_file());
     let _ = std::fs::remove_dir_all(&runs);
 }

@@ -6,7 +6,9 @@ use super::run::{ConfigArgs, execute, progress_bar};
 use std::fmt::Write;
 use std::path::PathBuf;
 use vcs_slam::slam::Preset;
-use vcs_slam::slam::ablation::{RunNumbers, ablation_table, mechanism_table, speed_table};
+use vcs_slam::slam::ablation::{
+    RunNumbers, ablation_table, mechanism_table, speed_table, write_charts,
+};
 use vcs_slam::slam::config::BENCHMARK_SCENES;
 
 /// Arguments of `vcs-slam ablate`.
@@ -29,6 +31,9 @@ pub struct Args {
     pub runs: PathBuf,
     #[arg(long)]
     pub quiet: bool,
+    /// Neither the per-run reports nor the bar charts of the tables.
+    #[arg(long)]
+    pub no_report: bool,
 }
 
 pub fn main(args: Args) -> anyhow::Result<()> {
@@ -40,7 +45,10 @@ pub fn main(args: Args) -> anyhow::Result<()> {
     if args.scenes.is_empty() || methods.is_empty() {
         anyhow::bail!("nothing to run: give at least one scene and one method");
     }
-    let base = args.cfg.resolve(None)?;
+    let mut base = args.cfg.resolve(None)?;
+    if args.no_report {
+        base.eval.report = false;
+    }
     let mut per_scene: Vec<(String, Vec<(Preset, RunNumbers)>)> = Vec::new();
     for scene in &args.scenes {
         let mut rows = Vec::new();
@@ -71,15 +79,20 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         }
         per_scene.push((scene.clone(), rows));
     }
-    let mean: Vec<(Preset, RunNumbers)> = methods
+    // Per method, its run on each scene: the tables show the mean, the charts the spread too.
+    let samples: Vec<(Preset, Vec<RunNumbers>)> = methods
         .iter()
         .map(|&m| {
-            let rs: Vec<RunNumbers> = per_scene
+            let rs = per_scene
                 .iter()
                 .filter_map(|(_, rows)| rows.iter().find(|(p, _)| *p == m).map(|(_, r)| *r))
                 .collect();
-            (m, RunNumbers::mean(&rs))
+            (m, rs)
         })
+        .collect();
+    let mean: Vec<(Preset, RunNumbers)> = samples
+        .iter()
+        .map(|(m, rs)| (*m, RunNumbers::mean(rs)))
         .collect();
     let frames = args.frames.map_or("all".to_string(), |n| n.to_string());
     let mut md = String::new();
@@ -115,12 +128,39 @@ pub fn main(args: Args) -> anyhow::Result<()> {
             .map(|s| format!(" --set '{s}'"))
             .collect::<String>()
     );
-    let _ = writeln!(md, "## Ablation\n\n{}", ablation_table(&mean));
+    // Charts of the tables, linked below each one (paths relative to the .md).
+    let charts = if base.eval.report {
+        write_charts(&args.runs.join("charts"), &samples)?
+    } else {
+        Vec::new()
+    };
+    let chart = |name: &str| {
+        if charts.iter().any(|p| p.file_name().is_some_and(|f| f == name)) {
+            format!("![{name}](charts/{name})\n\n")
+        } else {
+            String::new()
+        }
+    };
+    let _ = writeln!(
+        md,
+        "## Ablation\n\n{}\n{}",
+        ablation_table(&mean),
+        chart("ablation.png")
+    );
     let mech = mechanism_table(&mean);
     if !mech.is_empty() {
-        let _ = writeln!(md, "## Mechanism analysis (baseline vs full)\n\n{mech}");
+        let _ = writeln!(
+            md,
+            "## Mechanism analysis (baseline vs full)\n\n{mech}\n{}",
+            chart("mechanism.png")
+        );
     }
-    let _ = writeln!(md, "## Speed (this machine)\n\n{}", speed_table(&mean));
+    let _ = writeln!(
+        md,
+        "## Speed (this machine)\n\n{}\n{}",
+        speed_table(&mean),
+        chart("speed.png")
+    );
     if per_scene.len() > 1 {
         for (scene, rows) in &per_scene {
             let _ = writeln!(

@@ -4,5 +4,6 @@ pub mod ablate;
 pub mod bench;
 pub mod eval;
 pub mod render;
+pub mod report;
 pub mod run;
 pub mod synth;

@@ -46,6 +46,9 @@ pub struct Args {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Do not write the visual report `report/` (same as `--set eval.report=false`).
+    #[arg(long)]
+    pub no_report: bool,
 }
 
 /// A progress bar showing frame, live FPS, loss and map size.
@@ -96,12 +99,18 @@ pub fn execute(
 
 pub fn main(args: Args) -> anyhow::Result<()> {
     let preset = args.preset.as_deref().map(Preset::parse).transpose()?;
-    let cfg = args.cfg.resolve(preset)?;
+    let mut cfg = args.cfg.resolve(preset)?;
+    if args.no_report {
+        cfg.eval.report = false;
+    }
     let pb = progress_bar(args.quiet, &cfg.run_name());
     let out = execute(&cfg, &args.runs, args.frames, &pb)?;
     pb.finish_and_clear();
     println!("{}", out.metrics.table());
     println!("final map: {} Gaussians", out.num_gaussians);
     println!("wrote {}", out.dir.display());
+    if cfg.eval.report {
+        println!("report {}", out.dir.join("report/index.html").display());
+    }
     Ok(())
 }

@@ -1,11 +1,15 @@
 //! The paper's two tables from a set of runs: the ablation table (depth L1,
 //! ATE, PSNR, mIoU per method) and the mechanism table (depth-inconsistent
 //! mIoU, boundary F1, error-detection AUROC; baseline vs full), plus the
-//! speed of each method, as Markdown. Values are means over scenes.
+//! speed of each method, as Markdown, and one bar chart per table
+//! ([`write_charts`]). Values are means over scenes.
 
 use super::config::Preset;
+use crate::Result;
 use crate::eval::{Metrics, MiouProtocol};
+use crate::report::plot::{Bar, BarPanel, bar_chart};
 use std::fmt::Write;
+use std::path::{Path, PathBuf};
 
 /// The numbers one run contributes.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -167,6 +171,87 @@ pub fn speed_table(rows: &[(Preset, RunNumbers)]) -> String {
         );
     }
     s
+}
+
+/// The table order of the methods present in `runs`.
+fn table_order(runs: &[(Preset, Vec<RunNumbers>)]) -> Vec<&(Preset, Vec<RunNumbers>)> {
+    [
+        Preset::NoVcsu,
+        Preset::NoScea,
+        Preset::NoCauw,
+        Preset::Baseline,
+        Preset::Full,
+    ]
+    .iter()
+    .filter_map(|p| runs.iter().find(|(q, _)| q == p))
+    .collect()
+}
+
+fn panel(title: &str, rows: &[&(Preset, Vec<RunNumbers>)], f: fn(&RunNumbers) -> f64) -> BarPanel {
+    BarPanel {
+        title: title.to_string(),
+        bars: rows
+            .iter()
+            .map(|(p, rs)| Bar {
+                label: p.name().to_string(),
+                samples: rs.iter().map(f).collect(),
+            })
+            .collect(),
+    }
+}
+
+/// One bar chart per table into `dir`: `ablation.png` (depth L1, ATE, PSNR,
+/// mIoU per method), `mechanism.png` (baseline vs full; only when both ran)
+/// and `speed.png`. `runs` holds per method the numbers of each run its
+/// mean is over (one per scene): the bar is the mean, the whisker min–max.
+pub fn write_charts(dir: &Path, runs: &[(Preset, Vec<RunNumbers>)]) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).map_err(|e| crate::Error::io(dir, e))?;
+    let rows = table_order(runs);
+    let mut out = Vec::new();
+    let p = dir.join("ablation.png");
+    bar_chart(
+        &p,
+        "Ablation (bar: mean over scenes, whisker: min-max)",
+        &[
+            panel("Depth L1 [cm], lower is better", &rows, |r| r.depth_l1_cm),
+            panel("ATE RMSE [cm], lower is better", &rows, |r| r.ate_cm),
+            panel("PSNR [dB], higher is better", &rows, |r| r.psnr_db),
+            panel("mIoU [%], higher is better", &rows, |r| r.miou),
+        ],
+    )?;
+    out.push(p);
+    let mech: Vec<_> = [Preset::Baseline, Preset::Full]
+        .iter()
+        .filter_map(|p| runs.iter().find(|(q, _)| q == p))
+        .collect();
+    if mech.len() == 2 {
+        let p = dir.join("mechanism.png");
+        bar_chart(
+            &p,
+            "Mechanism analysis, baseline vs full (higher is better)",
+            &[
+                panel("Depth-inconsistent mIoU [%]", &mech, |r| {
+                    r.miou_inconsistent
+                }),
+                panel("Boundary F1", &mech, |r| r.boundary_f1),
+                panel("Error-detection AUROC", &mech, |r| r.auroc),
+            ],
+        )?;
+        out.push(p);
+    }
+    let speed: Vec<_> = runs.iter().collect();
+    let p = dir.join("speed.png");
+    bar_chart(
+        &p,
+        "Speed on this machine (frames per second, higher is better)",
+        &[
+            panel("Tracking FPS", &speed, |r| r.tracking_fps),
+            panel("Mapping FPS", &speed, |r| r.mapping_fps),
+            panel("SLAM FPS", &speed, |r| r.slam_fps),
+        ],
+    )?;
+    out.push(p);
+    Ok(out)
 }
 
 #[cfg(test)]

@@ -245,6 +245,9 @@ pub struct EvalConfig {
     pub depth_threshold: f64,
     /// Boundary F1 tolerance, pixels.
     pub boundary_tolerance: f64,
+    /// Write the visual run report `report/` at the end of the run
+    /// ([`crate::report`]; `--no-report` turns it off).
+    pub report: bool,
 }
 
 impl Default for EvalConfig {
@@ -253,6 +256,7 @@ impl Default for EvalConfig {
             renders: true,
             depth_threshold: 0.05,
             boundary_tolerance: 3.0,
+            report: true,
         }
     }
 }

@@ -6,7 +6,8 @@
 //! - [`keyframes`]: keyframe storage and the overlap-ranked window.
 //! - [`mapper`]: the mapping loss and one mapping round.
 //! - [`system`]: the online loop ([`System::process`]).
-//! - [`run`]: a whole run and its output folder; [`export`]: trajectories and renders.
+//! - [`run`]: a whole run and its output folder; [`export`]: trajectories and
+//!   renders; [`frame_log`]: the per-frame record `frames.csv`.
 
 pub mod config;
 pub mod densify;
@@ -20,5 +21,6 @@ pub use config::{Preset, SlamConfig, TrackOptimizer};
 pub use system::{FrameResult, System, Timing};
 pub mod ablation;
 pub mod export;
+pub mod frame_log;
 pub mod generate;
 pub mod run;

@@ -1,10 +1,13 @@
 //! A complete run: open the dataset, feed every frame to the [`System`],
 //! then write `runs/<name>/` — resolved `config.toml`, `traj_est.txt` /
 //! `traj_gt.txt` (TUM, camera-to-world), `map.ply`, `renders/` of the eval
-//! frames, `metrics.json` (from [`crate::eval`]) and `log.txt`.
+//! frames, `metrics.json` (from [`crate::eval`]), `frames.csv`
+//! ([`super::frame_log`]), `log.txt` and, with `eval.report`, the visual
+//! report `report/` ([`crate::report`]).
 
 use super::config::SlamConfig;
 use super::export::{write_renders, write_trajectories};
+use super::frame_log::{FrameRecord, write_csv};
 use super::system::{FrameResult, System, Timing};
 use crate::eval::{EvalOptions, Metrics, PhaseTimes, evaluate, is_eval_frame};
 use crate::{Error, Result};
@@ -114,6 +117,7 @@ pub fn run(
     let mut sys = System::new(cfg.clone(), intr, num_classes)?;
     let mut timestamps = Vec::with_capacity(n);
     let mut gt = Vec::with_capacity(n);
+    let mut records = Vec::with_capacity(n);
     let mut io_seconds = 0.0;
     for i in 0..n {
         let t_io = Instant::now();
@@ -123,6 +127,7 @@ pub fn run(
         gt.push(frame.gt_pose_wc);
         let r = sys.process(&frame)?;
         logln(&log_line(&r))?;
+        records.push(FrameRecord::from_result(&r));
         progress(&r, &sys.timing(), n);
     }
     if let Some((added, stats, pruned)) = sys.finish()? {
@@ -135,6 +140,7 @@ pub fn run(
     }
     let timing = sys.timing();
     let est = write_trajectories(&dir, &timestamps, sys.trajectory_cw(), &gt)?;
+    write_csv(&dir.join("frames.csv"), &records)?;
     crate::map::ply::write_ply(&dir.join("map.ply"), sys.map())?;
 
     let renders = if cfg.eval.renders {
@@ -174,6 +180,16 @@ pub fn run(
         logln(&format!("peak RSS {:.0} MB", b as f64 / 1e6))?;
     }
     logln(&metrics.table())?;
+    if cfg.eval.report {
+        let wall = total_start.elapsed().as_secs_f64();
+        let rep = crate::report::write_report(&dir)?;
+        logln(&format!(
+            "report: {} files in report/ in {:.2}s ({:.1} % of the run's wall time {wall:.2}s)",
+            rep.files.len(),
+            rep.seconds,
+            100.0 * rep.seconds / wall
+        ))?;
+    }
     Ok(RunOutput {
         dir,
         metrics,
