@@ -135,7 +135,10 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         Vec::new()
     };
     let chart = |name: &str| {
-        if charts.iter().any(|p| p.file_name().is_some_and(|f| f == name)) {
+        if charts
+            .iter()
+            .any(|p| p.file_name().is_some_and(|f| f == name))
+        {
             format!("![{name}](charts/{name})\n\n")
         } else {
             String::new()

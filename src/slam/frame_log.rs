@@ -234,7 +234,12 @@ mod tests {
         assert!(back[0].track_loss_before.is_nan() && back[1].map_loss_after.is_nan());
         assert_eq!(back[1].track_loss_after, 0.1 + 0.2);
         assert_eq!(back[0].mapping_s, 1.0 / 3.0);
-        assert_eq!(back[1], recs[1]);
+        // (NaN != NaN, so whole records compare by their text.)
+        assert_eq!(back[1].csv_line(), recs[1].csv_line());
+        assert_eq!(
+            (back[1].lost, back[1].gaussians, back[0].map_iterations),
+            (true, 101, 150)
+        );
 
         let text = std::fs::read_to_string(&p).unwrap();
         for (bad, needle) in [
