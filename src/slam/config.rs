@@ -259,6 +259,9 @@ pub struct EvalConfig {
     /// Compute LPIPS of the rendered colour images (the slowest image
     /// metric; off for speed, costs in docs/BENCHMARKS.md).
     pub lpips: bool,
+    /// Write the visual run report `report/` at the end of the run
+    /// ([`crate::report`]; `--no-report` turns it off).
+    pub report: bool,
 }
 
 impl Default for EvalConfig {
@@ -268,6 +271,7 @@ impl Default for EvalConfig {
             depth_threshold: 0.05,
             boundary_tolerance: 3.0,
             lpips: true,
+            report: true,
         }
     }
 }
