@@ -2,7 +2,7 @@
 //! (64x48, 10 frames each). Run from the repository root:
 //! `cargo run --release --example make_data_fixtures`.
 
-#[path = "../tests/data_fixtures/mod.rs"]
+#[path = "../tests/data/data_fixtures.rs"]
 mod data_fixtures;
 
 fn main() {

@@ -1,7 +1,7 @@
 """The LPIPS fixture's image pairs, shared by lpips_reference.py.
 
 Every image is 8-bit RGB built with integer arithmetic only, so that the Rust
-test (`tests/lpips_reference.rs`) rebuilds exactly the same pixels; keep the
+test (`tests/eval/lpips.rs`) rebuilds exactly the same pixels; keep the
 two in step. An image is returned as a uint8 array of shape (3, H, W)
 (planar, like `vcs_slam::Image`).
 

@@ -2,7 +2,7 @@
 //! more densify + mapping round on its last frame; one that ends on a
 //! mapping frame does not, and `mapping.final_round = false` turns it off.
 
-mod slam_common;
+use crate::slam_common;
 
 use slam_common::*;
 use vcs_slam::slam::{SlamConfig, System};

@@ -1,6 +1,6 @@
 //! Bad configs, datasets and frames give errors that name the problem.
 
-mod slam_common;
+use crate::slam_common;
 
 use slam_common::*;
 use std::path::Path;

@@ -2,7 +2,7 @@
 //! depth scale, camera-to-world poses, association, label ids, intrinsics
 //! and their scaling on resize, start/end/stride.
 
-mod data_fixtures;
+use crate::data_fixtures;
 
 use data_fixtures as fx;
 use glam::DVec3;

@@ -1,4 +1,4 @@
-# Reference values for tests/eval_image.rs::matches_scikit_image_and_scipy_references.
+# Reference values for tests/eval/image.rs::matches_scikit_image_and_scipy_references.
 # Run with numpy, scipy and scikit-image installed: python3 eval_ssim_reference.py
 import numpy as np
 from skimage.metrics import structural_similarity

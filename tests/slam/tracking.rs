@@ -1,6 +1,6 @@
 //! Tracking recovers a known pose perturbation against a fixed map.
 
-mod slam_common;
+use crate::slam_common;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

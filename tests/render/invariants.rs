@@ -1,7 +1,7 @@
 //! Invariants of the rasterizer (issue #2 item 6), determinism across thread
 //! counts (item 5) and input validation.
 
-mod raster_support;
+use crate::raster_support;
 
 use glam::{DQuat, DVec3};
 use raster_support::*;

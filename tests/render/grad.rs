@@ -4,7 +4,7 @@
 //! that is exactly the piecewise-smooth function the backward differentiates
 //! (docs/CONVENTIONS.md §3), so no finite difference straddles a cutoff.
 
-mod raster_support;
+use crate::raster_support;
 
 use proptest::prelude::*;
 use raster_support::*;

@@ -2,7 +2,7 @@
 //! rayon threads (the whole online loop: seeding, tracking, densification,
 //! mapping with semantics, pruning).
 
-mod slam_common;
+use crate::slam_common;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

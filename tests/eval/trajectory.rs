@@ -171,11 +171,11 @@ fn association_pairs_and_errors() {
 
 /// Reference values from evo 1.38.1 (Python API, equivalent to
 /// `evo_ape tum eval_gt.txt eval_est.txt -a` and `evo_rpe tum ... --delta 1`)
-/// on the fixture pair in tests/data (60 poses; the estimate is a rigidly
+/// on the fixture pair in tests/eval (60 poses; the estimate is a rigidly
 /// moved copy of GT with 1 cm / ~0.6° noise). Metres / degrees from evo.
 #[test]
 fn matches_evo_on_fixture() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/eval");
     let gt = read_tum(&dir.join("eval_gt.txt")).unwrap();
     let est = read_tum(&dir.join("eval_est.txt")).unwrap();
     let pairs = associate_pairs(&gt, &est, 0.02, "eval_est.txt").unwrap();

@@ -1,0 +1,13 @@
+//! Dataset loaders, resampling, bad input, and the synthetic scene generator.
+//!
+//! One test binary per area (each `tests/<area>/` file is a module), so the
+//! suite links a few binaries instead of one per file.
+
+mod bad_input;
+mod data_fixtures;
+mod loaders;
+mod resample;
+mod synth_corrupt;
+mod synth_geometry;
+mod synth_output;
+mod synth_replica_loader;
