@@ -169,15 +169,6 @@ pub struct SemanticMaps {
     pub ce: Image,
 }
 
-impl SemanticMaps {
-    /// Uncertainty `1 − C` (the error-detection AUROC score).
-    pub fn uncertainty(&self) -> Image {
-        let mut u = self.confidence.clone();
-        u.data.iter_mut().for_each(|v| *v = 1.0 - *v);
-        u
-    }
-}
-
 /// Value and gradients of `L_sem`.
 ///
 /// `grad_depth` is `Some` when a depth path is enabled (`stop_grad_rho =

@@ -390,6 +390,8 @@ impl System {
             dc.silhouette_threshold,
             dc.depth_error_factor,
         );
+        // The render's planes go back to the rasterizer for the next render.
+        self.rasterizer.recycle(out);
         let opts = self.seed_options(kf.index);
         self.map.seed_from_rgbd(
             &kf.color,

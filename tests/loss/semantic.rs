@@ -4,6 +4,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use vcs_slam::Image;
 use vcs_slam::img::LabelMap;
+use vcs_slam::loss::reliability::depth_uncertainty;
 use vcs_slam::loss::semantic::{
     EdgeSource, SemanticConfig, SemanticInputs, SemanticLoss, depth_confidence, mean_cross_entropy,
     semantic_loss,
@@ -149,10 +150,16 @@ fn rho_is_one_where_depth_matches_and_variance_is_zero() {
             "{}",
             maps.rho.data[p]
         );
-        assert!(maps.uncertainty().data[p] < 2e-6);
     }
     let c = depth_confidence(&o.depth, &o.depth2, 100.0).unwrap();
     assert_eq!(c.data, maps.confidence.data);
+    // The exported uncertainty 1 − C (the AUROC score) from the same f64 C.
+    let u = depth_uncertainty(&o.depth, &o.depth2, 100.0).unwrap();
+    assert!(
+        u.data.iter().all(|&v| (0.0..2e-6).contains(&v)),
+        "{:?}",
+        &u.data[..4]
+    );
 }
 
 /// Two classes split at column 5 and a depth step at the same column:
