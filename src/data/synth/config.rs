@@ -150,6 +150,23 @@ pub struct SensorConfig {
     /// Colour noise σ (colour in [0, 1]), Gaussian per channel.
     #[serde(default)]
     pub color_noise: f32,
+    /// Flying pixels (Kinect-like edge noise): pixels within this many pixels
+    /// (Chebyshev) of a depth jump > `flying_threshold` take, with probability
+    /// `flying_rate`, a depth uniform between the nearest and farthest exact
+    /// depth of that window; 0 = off.
+    #[serde(default)]
+    pub flying_px: usize,
+    /// Flying pixels: the depth jump (metres) between 4-neighbours that counts as an edge.
+    #[serde(default = "d_flying_thr")]
+    pub flying_threshold: f32,
+    /// Flying pixels: share of the pixels near an edge that fly, [0, 1].
+    #[serde(default = "d_flying_rate")]
+    pub flying_rate: f32,
+    /// Colour–depth misregistration: the depth image is shifted by this
+    /// many pixels `[x, y]` against colour and labels (pixels shifted in
+    /// from outside have no depth); `[0, 0]` = off.
+    #[serde(default)]
+    pub depth_shift_px: [i32; 2],
 }
 
 /// `[corruption]`: what happens to the INPUT labels (clean labels are kept).
@@ -179,6 +196,44 @@ pub struct CorruptionConfig {
     /// (c) Largest blob radius, pixels (each blob draws a radius in [r/2, r]).
     #[serde(default = "d_blob_r")]
     pub blob_radius: f32,
+    /// Seed of the label-noise RNG streams; absent = the config's `seed`
+    /// (so two label-noise seeds share the scene, the path and the sensor noise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    /// Class confusion: probability in [0, 1] that a whole 4-connected segment
+    /// takes a similar class (`segmenter::CONFUSABLE`); 0 = off.
+    #[serde(default)]
+    pub confusion_rate: f32,
+    /// Boundary bands: largest band width, pixels (Chebyshev) on either side
+    /// of a label boundary; 0 = off.
+    #[serde(default)]
+    pub band_px: usize,
+    /// Boundary bands: smallest band width, pixels (the width varies
+    /// smoothly along the boundary between this and `band_px`).
+    #[serde(default = "d_band_min")]
+    pub band_min_px: usize,
+    /// Low-resolution prediction: labels decided per block of this many
+    /// pixels on a side and upsampled by nearest neighbour; 0 or 1 = off.
+    #[serde(default)]
+    pub lowres_factor: usize,
+    /// Label–depth misregistration: largest per-frame label shift, pixels
+    /// (each axis uniform in ±this, never (0, 0)); 0 = off.
+    #[serde(default)]
+    pub misreg_shift_px: usize,
+    /// Label–depth misregistration: largest per-frame in-plane rotation of the
+    /// labels about the image centre, degrees; 0 = off.
+    #[serde(default)]
+    pub misreg_rotation_deg: f32,
+    /// Label–depth misregistration: probability in [0, 1] that a frame gets
+    /// the previous frame's labels (a segmenter one frame late); 0 = off.
+    #[serde(default)]
+    pub misreg_previous_rate: f32,
+    /// Missing labels: mean number of holes (id 0) per frame (Poisson); 0 = off.
+    #[serde(default)]
+    pub holes_per_frame: f32,
+    /// Missing labels: largest hole radius, pixels (each draws one in [r/2, r]).
+    #[serde(default = "d_blob_r")]
+    pub hole_radius: f32,
 }
 
 /// `[output]`.
@@ -192,6 +247,15 @@ pub struct OutputConfig {
     pub jpeg_quality: u8,
 }
 
+fn d_flying_thr() -> f32 {
+    0.05
+}
+fn d_flying_rate() -> f32 {
+    0.5
+}
+fn d_band_min() -> usize {
+    1
+}
 fn d_seed() -> u64 {
     1
 }
@@ -279,7 +343,6 @@ impl Default for RenderConfig {
         }
     }
 }
-#[allow(clippy::derivable_impls)]
 impl Default for SensorConfig {
     fn default() -> Self {
         Self {
@@ -288,6 +351,10 @@ impl Default for SensorConfig {
             edge_missing_dilate: 0,
             max_range: 0.0,
             color_noise: 0.0,
+            flying_px: 0,
+            flying_threshold: d_flying_thr(),
+            flying_rate: d_flying_rate(),
+            depth_shift_px: [0, 0],
         }
     }
 }
@@ -301,6 +368,16 @@ impl Default for CorruptionConfig {
             surface_bleed_rate: 1.0,
             blobs_per_frame: 0.0,
             blob_radius: d_blob_r(),
+            seed: None,
+            confusion_rate: 0.0,
+            band_px: 0,
+            band_min_px: d_band_min(),
+            lowres_factor: 0,
+            misreg_shift_px: 0,
+            misreg_rotation_deg: 0.0,
+            misreg_previous_rate: 0.0,
+            holes_per_frame: 0.0,
+            hole_radius: d_blob_r(),
         }
     }
 }
@@ -411,6 +488,17 @@ impl SynthConfig {
         }
         finite_in("sensor.max_range", n.max_range, 0.0, 1000.0)?;
         finite_in("sensor.color_noise", n.color_noise, 0.0, 1.0)?;
+        if n.flying_px > 64 {
+            return Err(Error::config("sensor.flying_px", "must be <= 64"));
+        }
+        finite_in("sensor.flying_threshold", n.flying_threshold, 1e-4, 100.0)?;
+        finite_in("sensor.flying_rate", n.flying_rate, 0.0, 1.0)?;
+        if n.depth_shift_px.iter().any(|v| v.abs() > 64) {
+            return Err(Error::config(
+                "sensor.depth_shift_px",
+                "each must be within ±64",
+            ));
+        }
         let k = &self.corruption;
         finite_in("corruption.edge_threshold", k.edge_threshold, 1e-4, 100.0)?;
         finite_in(
@@ -439,6 +527,36 @@ impl SynthConfig {
         }
         finite_in("corruption.blobs_per_frame", k.blobs_per_frame, 0.0, 100.0)?;
         finite_in("corruption.blob_radius", k.blob_radius, 1.0, 1000.0)?;
+        finite_in("corruption.confusion_rate", k.confusion_rate, 0.0, 1.0)?;
+        if k.band_px > 64 {
+            return Err(Error::config("corruption.band_px", "must be <= 64"));
+        }
+        if k.band_px > 0 && !(1..=k.band_px).contains(&k.band_min_px) {
+            return Err(Error::config(
+                "corruption.band_min_px",
+                format!("must be in 1..=band_px ({})", k.band_px),
+            ));
+        }
+        if k.lowres_factor > 64 {
+            return Err(Error::config("corruption.lowres_factor", "must be <= 64"));
+        }
+        if k.misreg_shift_px > 64 {
+            return Err(Error::config("corruption.misreg_shift_px", "must be <= 64"));
+        }
+        finite_in(
+            "corruption.misreg_rotation_deg",
+            k.misreg_rotation_deg,
+            0.0,
+            45.0,
+        )?;
+        finite_in(
+            "corruption.misreg_previous_rate",
+            k.misreg_previous_rate,
+            0.0,
+            1.0,
+        )?;
+        finite_in("corruption.holes_per_frame", k.holes_per_frame, 0.0, 100.0)?;
+        finite_in("corruption.hole_radius", k.hole_radius, 1.0, 1000.0)?;
         if !(1..=100).contains(&self.output.jpeg_quality) {
             return Err(Error::config("output.jpeg_quality", "must be in 1..=100"));
         }

@@ -167,7 +167,7 @@ pub fn surface_bleed(
 }
 
 /// Poisson sample with mean `lambda` (Knuth; fine for the small means used here).
-fn poisson(rng: &mut ChaCha8Rng, lambda: f32) -> usize {
+pub(crate) fn poisson(rng: &mut ChaCha8Rng, lambda: f32) -> usize {
     if lambda <= 0.0 {
         return 0;
     }

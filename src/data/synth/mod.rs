@@ -22,6 +22,7 @@ pub mod furniture;
 pub mod layouts;
 pub mod raytrace;
 pub mod scene;
+pub mod segmenter;
 pub mod sensor;
 pub mod texture;
 pub mod writer;
@@ -53,6 +54,10 @@ pub fn mix_seed(seed: u64, stream: u64, index: u64) -> u64 {
 
 const STREAM_SENSOR: u64 = 0x5e05;
 const STREAM_LABELS: u64 = 0x1abe;
+/// Geometric faults of the sensor ([`sensor::faults`]).
+const STREAM_FAULTS: u64 = 0xfa17;
+/// The segmenter models ([`segmenter::apply`]), one stream each from this tag on.
+const STREAM_SEGMENTER: u64 = 0x5e60;
 
 /// Everything generated for one frame.
 #[derive(Clone, Debug)]
@@ -159,16 +164,10 @@ impl Generator {
         );
         let seed = self.cfg.seed;
         let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, STREAM_SENSOR, i as u64));
-        let (depth, color) = sensor::apply(&r.depth, &r.color, &self.cfg.sensor, &mut rng);
-        let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, STREAM_LABELS, i as u64));
-        let labels_input = corrupt::corrupt(
-            &r.labels,
-            &r.depth,
-            &self.cfg.corruption,
-            &self.classes,
-            NUM_CLASSES,
-            &mut rng,
-        );
+        let (mut depth, color) = sensor::apply(&r.depth, &r.color, &self.cfg.sensor, &mut rng);
+        let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, STREAM_FAULTS, i as u64));
+        sensor::faults(&mut depth, &r.depth, &self.cfg.sensor, &mut rng);
+        let labels_input = self.input_labels(i, &r.labels, &r.depth, true)?;
         Ok(SynthFrame {
             index: i,
             color,
@@ -179,6 +178,50 @@ impl Generator {
             labels_input,
             pose_wc: self.poses_wc[i],
         })
+    }
+}
+
+impl Generator {
+    /// The input labels of frame `i` from its clean labels and exact depth:
+    /// the models of [`corrupt`], then those of [`segmenter`] (the previous
+    /// frame's labels, for `misreg_previous_rate`, only when `allow_previous`).
+    fn input_labels(
+        &self,
+        i: usize,
+        clean: &LabelMap,
+        depth: &Image,
+        allow_previous: bool,
+    ) -> Result<LabelMap> {
+        let k = &self.cfg.corruption;
+        let seed = k.seed.unwrap_or(self.cfg.seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, STREAM_LABELS, i as u64));
+        let mut labels = corrupt::corrupt(clean, depth, k, &self.classes, NUM_CLASSES, &mut rng);
+        if !segmenter::any_on(k) {
+            return Ok(labels);
+        }
+        let seeds: [u64; segmenter::STREAMS] =
+            std::array::from_fn(|s| mix_seed(seed, STREAM_SEGMENTER + s as u64, i as u64));
+        let previous = || -> Option<LabelMap> {
+            if !allow_previous || i == 0 {
+                return None;
+            }
+            let r = raytrace::render(
+                &self.scene,
+                &self.intrinsics,
+                &self.poses_rc[i - 1],
+                self.cfg.render.supersample,
+            );
+            // Without misregistration, so the recursion stops at one frame.
+            self.input_labels(i - 1, &r.labels, &r.depth, false).ok()
+        };
+        let mut cfg = k.clone();
+        if !allow_previous {
+            cfg.misreg_shift_px = 0;
+            cfg.misreg_rotation_deg = 0.0;
+            cfg.misreg_previous_rate = 0.0;
+        }
+        segmenter::apply(&mut labels, &previous, &cfg, NUM_CLASSES, seeds);
+        Ok(labels)
     }
 }
 
