@@ -289,3 +289,69 @@ fn pipeline_same_bits_for_any_thread_count() {
     assert_eq!(run(1), run(4));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// MemDataset with clean eval labels and, as input labels, the labels the
+/// renders of [`write_renders`] predict (row 1 flipped).
+struct NoisyInput;
+
+impl Dataset for NoisyInput {
+    fn name(&self) -> String {
+        "mem-noisy".into()
+    }
+    fn len(&self) -> usize {
+        N
+    }
+    fn intrinsics(&self) -> Intrinsics {
+        MemDataset.intrinsics()
+    }
+    fn num_classes(&self) -> Option<usize> {
+        Some(3)
+    }
+    fn frame(&self, i: usize) -> Result<Frame> {
+        let mut f = MemDataset.frame(i)?;
+        let clean = f.labels.clone().unwrap();
+        let mut input = clean.clone();
+        input.data[W..2 * W]
+            .iter_mut()
+            .for_each(|v| *v = if *v == 1 { 2 } else { 1 });
+        f.labels = Some(input);
+        f.eval_labels = Some(clean);
+        Ok(f)
+    }
+}
+
+#[test]
+fn input_labels_are_scored_like_the_render() {
+    let dir = tmp("input");
+    write_renders(&dir);
+    let opts = EvalOptions::default();
+    // Without separate clean labels there is no input-labels record.
+    let m = evaluate(&MemDataset, &est(), "est.txt", Some(&dir), &opts).unwrap();
+    assert!(m.semantic.as_ref().unwrap().input_labels.is_none());
+    // The renders predict exactly the input labels: both rows must agree.
+    let m = evaluate(&NoisyInput, &est(), "est.txt", Some(&dir), &opts).unwrap();
+    let s = m.semantic.as_ref().unwrap();
+    let i = s.input_labels.as_ref().expect("input labels scored");
+    assert_eq!(i.miou, s.miou);
+    assert_eq!(i.depth_inconsistent_miou, s.depth_inconsistent_miou);
+    assert_eq!(i.boundary_f1, s.boundary_f1);
+    assert!(s.miou.dataset < 1.0, "row 1 is wrong: {:?}", s.miou);
+    assert!(
+        m.table()
+            .contains("input labels: mIoU / DI-mIoU / boundary F1")
+    );
+    // metrics.json round trip, and an old record without the field still reads.
+    let json = dir.join("m.json");
+    m.write_json(&json).unwrap();
+    let text = std::fs::read_to_string(&json).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert!(v["semantic"]["input_labels"]["miou"].is_object());
+    v["semantic"]
+        .as_object_mut()
+        .unwrap()
+        .remove("input_labels");
+    std::fs::write(&json, v.to_string()).unwrap();
+    let old = vcs_slam::eval::Metrics::read_json(&json).unwrap();
+    assert!(old.semantic.unwrap().input_labels.is_none());
+    let _ = std::fs::remove_dir_all(&dir);
+}

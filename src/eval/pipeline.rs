@@ -8,13 +8,14 @@
 //! optional: used when present for the first eval frame, then required for all).
 
 use super::auroc::{AurocAccumulator, error_detection_auroc};
-use super::boundary::{BoundaryF1Accumulator, DEFAULT_TOLERANCE_PX, frame_boundary_f1};
+use super::boundary::{BoundaryF1, BoundaryF1Accumulator, DEFAULT_TOLERANCE_PX, frame_boundary_f1};
 use super::image::{MS_SSIM_MIN_SIDE, depth_l1, ms_ssim, psnr, psnr_splatam_compat, ssim};
 use super::lpips::{LPIPS_MIN_SIDE, Lpips};
 use super::report::{
-    FrameImageMetrics, Metrics, RenderMetrics, SemanticMetrics, TrajectoryMetrics,
+    FrameImageMetrics, InputLabelMetrics, Metrics, RenderMetrics, SemanticMetrics,
+    TrajectoryMetrics,
 };
-use super::semantic::{Confusion, MiouAccumulator, depth_inconsistent_mask};
+use super::semantic::{Confusion, MiouAccumulator, MiouResult, depth_inconsistent_mask};
 use super::trajectory::{associate_pairs, ate, rpe};
 use crate::data::Dataset;
 use crate::geom::Pose;
@@ -86,11 +87,48 @@ impl RenderPaths {
     }
 }
 
-/// What one eval frame contributes to the semantic metrics.
-struct FrameSemantic {
+/// What one label map contributes on one eval frame: the confusion counts
+/// over all labelled pixels and over the depth-inconsistent ones, and the
+/// frame's boundary F1.
+struct LabelScores {
     confusion: Confusion,
     inconsistent: Confusion,
     boundary: Option<f64>,
+}
+
+impl LabelScores {
+    /// Scores `pred` against `gt`, `mask` = the frame's depth-inconsistent pixels.
+    fn new(gt: &LabelMap, pred: &LabelMap, mask: &[bool], opts: &EvalOptions) -> Result<Self> {
+        Ok(Self {
+            confusion: Confusion::from_maps(gt, pred, None)?,
+            inconsistent: Confusion::from_maps(gt, pred, Some(mask))?,
+            boundary: frame_boundary_f1(gt, pred, opts.boundary_tolerance_px)?,
+        })
+    }
+}
+
+/// mIoU, depth-inconsistent mIoU and boundary F1 over the eval frames, in frame order.
+fn summarise<'a>(
+    frames: impl Iterator<Item = &'a LabelScores>,
+    opts: &EvalOptions,
+) -> (MiouResult, MiouResult, BoundaryF1) {
+    let (mut all, mut inc) = (MiouAccumulator::new(), MiouAccumulator::new());
+    let mut bf = BoundaryF1Accumulator::new(opts.boundary_tolerance_px);
+    for s in frames {
+        all.add(&s.confusion);
+        inc.add(&s.inconsistent);
+        bf.add(s.boundary);
+    }
+    (all.result(), inc.result(), bf.result())
+}
+
+/// What one eval frame contributes to the semantic metrics.
+struct FrameSemantic {
+    /// The rendered labels.
+    render: LabelScores,
+    /// The 2D input labels the system was given, scored the same way
+    /// (only where the dataset has separate clean labels).
+    input: Option<LabelScores>,
     auroc: Option<super::auroc::Auroc>,
 }
 
@@ -175,10 +213,15 @@ fn eval_frame(
         } else {
             None
         };
+        // The input labels are scored only against separate clean labels
+        // (against themselves they would score 100 %).
+        let input = match (f.labels.as_ref(), f.eval_labels.as_ref()) {
+            (Some(input), Some(clean)) => Some(LabelScores::new(clean, input, &mask, opts)?),
+            _ => None,
+        };
         out.semantic = Some(FrameSemantic {
-            confusion: Confusion::from_maps(gt, &pred, None)?,
-            inconsistent: Confusion::from_maps(gt, &pred, Some(&mask))?,
-            boundary: frame_boundary_f1(gt, &pred, opts.boundary_tolerance_px)?,
+            render: LabelScores::new(gt, &pred, &mask, opts)?,
+            input,
             auroc,
         });
     }
@@ -293,23 +336,29 @@ pub fn evaluate(
 
     let sem: Vec<&FrameSemantic> = frames.iter().filter_map(|f| f.semantic.as_ref()).collect();
     if !sem.is_empty() {
-        let (mut all, mut inc) = (MiouAccumulator::new(), MiouAccumulator::new());
-        let mut bf = BoundaryF1Accumulator::new(opts.boundary_tolerance_px);
         let mut au = AurocAccumulator::new();
-        for s in &sem {
-            all.add(&s.confusion);
-            inc.add(&s.inconsistent);
-            bf.add(s.boundary);
-            if let Some(a) = &s.auroc {
-                au.add(a);
-            }
+        for a in sem.iter().filter_map(|s| s.auroc.as_ref()) {
+            au.add(a);
         }
+        let (miou, depth_inconsistent_miou, boundary_f1) =
+            summarise(sem.iter().map(|s| &s.render), opts);
+        // Present only when every eval frame had input and clean labels.
+        let inputs: Option<Vec<&LabelScores>> = sem.iter().map(|s| s.input.as_ref()).collect();
+        let input_labels = inputs.map(|v| {
+            let (miou, depth_inconsistent_miou, boundary_f1) = summarise(v.into_iter(), opts);
+            InputLabelMetrics {
+                miou,
+                depth_inconsistent_miou,
+                boundary_f1,
+            }
+        });
         metrics.semantic = Some(SemanticMetrics {
-            miou: all.result(),
-            depth_inconsistent_miou: inc.result(),
+            miou,
+            depth_inconsistent_miou,
             depth_threshold_m: opts.depth_threshold_m,
-            boundary_f1: bf.result(),
+            boundary_f1,
             error_auroc: use_uncert.then(|| au.result()),
+            input_labels,
         });
     }
     Ok(metrics)

@@ -84,6 +84,24 @@ pub struct SemanticMetrics {
     pub boundary_f1: BoundaryF1,
     /// `None` without uncertainty maps.
     pub error_auroc: Option<AurocSummary>,
+    /// The same metrics of the 2D input labels the system was given, scored
+    /// against the clean labels on the same eval frames with the same
+    /// depth-inconsistent mask (the render's); `None` unless the dataset has
+    /// clean labels separate from its input labels (and in records written
+    /// before this field existed).
+    #[serde(default)]
+    pub input_labels: Option<InputLabelMetrics>,
+}
+
+/// Semantic metrics of the INPUT labels against the clean labels: what the
+/// map would score if it rendered exactly what it was given.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InputLabelMetrics {
+    pub miou: MiouResult,
+    /// Over the pixels where the RENDERED depth is inconsistent (the same
+    /// mask as [`SemanticMetrics::depth_inconsistent_miou`]).
+    pub depth_inconsistent_miou: MiouResult,
+    pub boundary_f1: BoundaryF1,
 }
 
 impl Metrics {
@@ -215,6 +233,18 @@ impl Metrics {
                 &format!("boundary F1 [%] (θ = {} px)", s.boundary_f1.tolerance_px),
                 num(100.0 * s.boundary_f1.f1, 2),
             );
+            if let Some(i) = &s.input_labels {
+                let vs = MiouProtocol::VisibleSubset;
+                row(
+                    "input labels: mIoU / DI-mIoU / boundary F1 [%]",
+                    format!(
+                        "{} / {} / {}",
+                        num(100.0 * i.miou.get(vs), 2),
+                        num(100.0 * i.depth_inconsistent_miou.get(vs), 2),
+                        num(100.0 * i.boundary_f1.f1, 2)
+                    ),
+                );
+            }
             if let Some(a) = &s.error_auroc {
                 row(
                     "error AUROC (frames)",
