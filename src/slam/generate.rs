@@ -10,8 +10,13 @@ use std::path::Path;
 /// temporary folder and renamed, so an interrupted generation never leaves a
 /// half-written dataset that a later run would take as complete.
 pub fn generate(scene_cfg: &Path, out: &Path) -> Result<String> {
-    let cfg = SynthConfig::from_file(scene_cfg)?;
-    let g = Generator::new(&cfg)?;
+    generate_config(&SynthConfig::from_file(scene_cfg)?, scene_cfg, out)
+}
+
+/// [`generate`] from a parsed generator config (`origin` names it in the message).
+pub fn generate_config(cfg: &SynthConfig, origin: &Path, out: &Path) -> Result<String> {
+    let scene_cfg = origin;
+    let g = Generator::new(cfg)?;
     let start = std::time::Instant::now();
     let name = out.file_name().ok_or_else(|| {
         Error::config(
