@@ -128,7 +128,7 @@ pub struct SeedOptions {
 impl Default for SeedOptions {
     fn default() -> Self {
         Self {
-            label_logit: 5.0,
+            label_logit: 1.0,
             opacity_logit: 0.0,
             frame_index: 0,
         }

@@ -42,6 +42,9 @@ pub struct MapConfig {
     /// Seed / densify one Gaussian every `stride` pixels in x and y.
     pub stride: usize,
     /// Logit given to the labelled class of a new Gaussian (others 0).
+    /// Default 1, chosen with `mapping.lr_semantics` by measurement
+    /// (docs/BENCHMARKS.md, "Semantic fusion defaults"); 5 with SGS-SLAM's
+    /// rate keeps every seeded label (`configs/sgs_semantics.toml`).
     #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub label_logit: f32,
     /// Opacity logit of a new Gaussian (0 → opacity 0.5).
@@ -54,7 +57,7 @@ impl Default for MapConfig {
         Self {
             scale_kind: ScaleKind::Isotropic,
             stride: 1,
-            label_logit: 5.0,
+            label_logit: 1.0,
             opacity_logit: 0.0,
         }
     }
@@ -155,6 +158,9 @@ pub struct MappingConfig {
     pub lr_quats: f64,
     pub lr_opacity: f64,
     pub lr_log_scales: f64,
+    /// Adam rate of the semantic logits (logit units per step). Default
+    /// 0.025, chosen by measurement (docs/BENCHMARKS.md, "Semantic fusion
+    /// defaults"); SGS-SLAM's 2.5e-3 moves a logit ≤ 0.15 per 60-step round.
     pub lr_semantics: f64,
     pub adam_eps: f64,
     /// Run one more densify + mapping round on the last frame when the
@@ -190,7 +196,7 @@ impl Default for MappingConfig {
             lr_quats: 1e-3,
             lr_opacity: 0.05,
             lr_log_scales: 1e-3,
-            lr_semantics: 2.5e-3,
+            lr_semantics: 0.025,
             adam_eps: 1e-15,
             final_round: true,
             window_culling: true,
