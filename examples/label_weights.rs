@@ -282,7 +282,7 @@ fn run_family(cfg: &SlamConfig, ds: &dyn Dataset, frames: usize) -> anyhow::Resu
         .maps
         .context("semantic_loss returned no maps")?;
         let near = near_depth_edge(&f.depth);
-        for p in 0..labels.data.len() {
+        for (p, &is_near) in near.iter().enumerate() {
             let (li, lc) = (labels.data[p], clean.data[p]);
             if li == 0 || lc == 0 {
                 continue;
@@ -293,7 +293,7 @@ fn run_family(cfg: &SlamConfig, ds: &dyn Dataset, frames: usize) -> anyhow::Resu
                 2
             } else if new.as_ref().is_some_and(|s| s.data[p] < 0.5) {
                 1
-            } else if near[p] {
+            } else if is_near {
                 0
             } else {
                 3

@@ -13,6 +13,9 @@ use vcs_slam::slam::ablation::{
 use vcs_slam::slam::config::BENCHMARK_SCENES;
 use vcs_slam::slam::generate::generate_config;
 
+/// One scene at one label-noise seed: its name and, per method, the run's numbers.
+type SceneRuns = (String, Vec<(Preset, Vec<RunNumbers>)>);
+
 /// Arguments of `vcs-slam ablate`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -58,7 +61,7 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         base.eval.report = false;
     }
     // One entry per (scene, label-noise seed): its name and, per method, the run's numbers.
-    let mut per_scene: Vec<(String, Vec<(Preset, Vec<RunNumbers>)>)> = Vec::new();
+    let mut per_scene: Vec<SceneRuns> = Vec::new();
     for scene in &args.scenes {
         let seeds: Vec<Option<u64>> = if args.seeds.is_empty() {
             vec![None]

@@ -119,6 +119,59 @@ pub fn apply(
     (d, c)
 }
 
+/// Geometric faults on top of [`apply`] (each off = no change): flying
+/// pixels near depth discontinuities of the EXACT depth `exact`, then the
+/// colour–depth misregistration shift. Draws come from `rng` (one per pixel
+/// near an edge, in scan order), its own stream so [`apply`]'s are unchanged.
+pub fn faults(depth: &mut Image, exact: &Image, cfg: &SensorConfig, rng: &mut ChaCha8Rng) {
+    let (w, h) = (depth.width, depth.height);
+    if cfg.flying_px > 0 && cfg.flying_rate > 0.0 {
+        let near = discontinuity_mask(exact, cfg.flying_threshold, cfg.flying_px);
+        let e = exact.plane(0);
+        let r = cfg.flying_px;
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                if !near[i] {
+                    continue;
+                }
+                let (u, t): (f32, f32) = (rng.random(), rng.random());
+                if u >= cfg.flying_rate || depth.data[i] <= 0.0 {
+                    continue;
+                }
+                let (mut lo, mut hi) = (f32::INFINITY, 0.0f32);
+                for yy in y.saturating_sub(r)..=(y + r).min(h - 1) {
+                    for xx in x.saturating_sub(r)..=(x + r).min(w - 1) {
+                        let z = e[yy * w + xx];
+                        if z > 0.0 {
+                            lo = lo.min(z);
+                            hi = hi.max(z);
+                        }
+                    }
+                }
+                if hi > 0.0 {
+                    depth.data[i] = lo + t * (hi - lo);
+                }
+            }
+        }
+    }
+    let [dx, dy] = cfg.depth_shift_px;
+    if (dx, dy) != (0, 0) {
+        let src = depth.data.clone();
+        for y in 0..h as i32 {
+            for x in 0..w as i32 {
+                let (sx, sy) = (x - dx, y - dy);
+                let v = if sx >= 0 && sy >= 0 && sx < w as i32 && sy < h as i32 {
+                    src[sy as usize * w + sx as usize]
+                } else {
+                    0.0
+                };
+                depth.data[y as usize * w + x as usize] = v;
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -186,58 +239,5 @@ mod tests {
         let s3 = sd(&d2.data[20_000..], 3.0);
         assert!((s1 - 0.01).abs() < 0.0005, "σ(1 m) = {s1}");
         assert!((s3 - 0.09).abs() < 0.004, "σ(3 m) = {s3}");
-    }
-}
-
-/// Geometric faults on top of [`apply`] (each off = no change): flying
-/// pixels near depth discontinuities of the EXACT depth `exact`, then the
-/// colour–depth misregistration shift. Draws come from `rng` (one per pixel
-/// near an edge, in scan order), its own stream so [`apply`]'s are unchanged.
-pub fn faults(depth: &mut Image, exact: &Image, cfg: &SensorConfig, rng: &mut ChaCha8Rng) {
-    let (w, h) = (depth.width, depth.height);
-    if cfg.flying_px > 0 && cfg.flying_rate > 0.0 {
-        let near = discontinuity_mask(exact, cfg.flying_threshold, cfg.flying_px);
-        let e = exact.plane(0);
-        let r = cfg.flying_px;
-        for y in 0..h {
-            for x in 0..w {
-                let i = y * w + x;
-                if !near[i] {
-                    continue;
-                }
-                let (u, t): (f32, f32) = (rng.random(), rng.random());
-                if u >= cfg.flying_rate || depth.data[i] <= 0.0 {
-                    continue;
-                }
-                let (mut lo, mut hi) = (f32::INFINITY, 0.0f32);
-                for yy in y.saturating_sub(r)..=(y + r).min(h - 1) {
-                    for xx in x.saturating_sub(r)..=(x + r).min(w - 1) {
-                        let z = e[yy * w + xx];
-                        if z > 0.0 {
-                            lo = lo.min(z);
-                            hi = hi.max(z);
-                        }
-                    }
-                }
-                if hi > 0.0 {
-                    depth.data[i] = lo + t * (hi - lo);
-                }
-            }
-        }
-    }
-    let [dx, dy] = cfg.depth_shift_px;
-    if (dx, dy) != (0, 0) {
-        let src = depth.data.clone();
-        for y in 0..h as i32 {
-            for x in 0..w as i32 {
-                let (sx, sy) = (x - dx, y - dy);
-                let v = if sx >= 0 && sy >= 0 && sx < w as i32 && sy < h as i32 {
-                    src[sy as usize * w + sx as usize]
-                } else {
-                    0.0
-                };
-                depth.data[y as usize * w + x as usize] = v;
-            }
-        }
     }
 }
