@@ -100,6 +100,17 @@ pub struct TrackingConfig {
     /// Gauss–Newton: converged when an accepted step moves the camera by
     /// less than this (metres of translation plus radians of rotation).
     pub gn_tolerance: f64,
+    /// Fault injection (a tracking glitch): every `perturb_every`-th frame
+    /// (t = k·perturb_every, k ≥ 1) the tracked pose is moved by
+    /// `perturb_m` metres and `perturb_rad` radians in seeded random
+    /// directions (ChaCha from `seed` and t) before the frame is mapped, so
+    /// its depth and labels land misaligned: the depth-inconsistent regions
+    /// VCSU is meant to catch. 0 = off (default).
+    pub perturb_every: usize,
+    /// Translation of a tracking glitch, metres.
+    pub perturb_m: f64,
+    /// Rotation of a tracking glitch, radians.
+    pub perturb_rad: f64,
 }
 
 /// Pose optimiser of the tracker.
@@ -125,6 +136,9 @@ impl Default for TrackingConfig {
             gn_eps_color: 0.01,
             gn_damping: 1e-3,
             gn_tolerance: 2e-5,
+            perturb_every: 0,
+            perturb_m: 0.02,
+            perturb_rad: 0.01,
         }
     }
 }
@@ -538,6 +552,8 @@ impl SlamConfig {
         pos("tracking.gn_eps_color", t.gn_eps_color)?;
         pos("tracking.gn_damping", t.gn_damping)?;
         nonneg("tracking.gn_tolerance", t.gn_tolerance)?;
+        nonneg("tracking.perturb_m", t.perturb_m)?;
+        nonneg("tracking.perturb_rad", t.perturb_rad)?;
         unit(
             "tracking.silhouette_threshold",
             t.silhouette_threshold as f64,

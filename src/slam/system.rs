@@ -258,6 +258,10 @@ impl System {
             self.timing.track.add(&tr.times);
             res.lost = tr.pixels == 0;
             res.pose_cw = tr.pose_cw;
+            let k = self.cfg.tracking.perturb_every;
+            if k > 0 && t % k == 0 {
+                res.pose_cw = glitch(self.cfg.seed, t, &self.cfg.tracking).compose(&res.pose_cw);
+            }
             res.tracking = Some(tr);
             if !res.pose_cw.is_finite() {
                 return Err(Error::invalid(
@@ -402,4 +406,24 @@ impl System {
             &opts,
         )
     }
+}
+
+/// The tracking glitch of frame `t` (`tracking.perturb_*`): a camera-frame
+/// motion of `perturb_m` metres and `perturb_rad` radians along directions
+/// drawn uniformly on the sphere from a ChaCha RNG seeded by (`seed`, `t`).
+pub fn glitch(seed: u64, t: usize, cfg: &super::config::TrackingConfig) -> Pose {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(crate::data::synth::mix_seed(
+        seed, 0x617c, t as u64,
+    ));
+    let mut dir = || loop {
+        let v: [f64; 3] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if n > 1e-3 && n <= 1.0 {
+            return v.map(|x| x / n);
+        }
+    };
+    let (a, b) = (dir(), dir());
+    let (m, r) = (cfg.perturb_m, cfg.perturb_rad);
+    Pose::exp(&[m * a[0], m * a[1], m * a[2], r * b[0], r * b[1], r * b[2]])
 }
