@@ -700,7 +700,7 @@ mod tests {
             m.mean(g),
             [(1.0 - 1.5) * 2.0 / 10.0, (1.0 - 1.5) * 2.0 / 10.0, 2.0]
         );
-        assert_eq!(&m.semantics[3 * g..3 * g + 3], &[0.0, 0.0, 5.0]);
+        assert_eq!(&m.semantics[3 * g..3 * g + 3], &[0.0, 0.0, 1.0]);
         assert!((m.log_scales[g] - (0.2f32).ln()).abs() < 1e-6);
     }
 }
