@@ -51,6 +51,13 @@ fn ablate_writes_tables_with_a_reproducing_command() {
     assert_eq!(md.matches("| With all modules (full) |").count(), 1, "{md}");
     assert!(!md.contains("without VCSU"), "{md}");
     assert!(md.contains("| SCEA | Boundary F1"), "{md}");
+    // The input labels' row in both tables, and the commit the tables came from.
+    assert!(md.contains("| input labels (2D, as given) |"), "{md}");
+    assert!(
+        md.contains("| Input labels | Baseline | Full (ours) |"),
+        "{md}"
+    );
+    assert!(md.contains("Commit `"), "{md}");
     // One bar chart per table, linked from the Markdown; each run has its report.
     for chart in ["ablation.png", "mechanism.png", "speed.png"] {
         assert!(runs.join("charts").join(chart).is_file(), "{chart} missing");
@@ -61,4 +68,17 @@ fn ablate_writes_tables_with_a_reproducing_command() {
     }
     assert!(runs.join("replica-full/report/index.html").is_file());
     let _ = std::fs::remove_dir_all(&runs);
+}
+
+#[test]
+fn seeds_need_generated_scenes() {
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/replica");
+    let out = Command::new(env!("CARGO_BIN_EXE_vcs-slam"))
+        .args(["ablate", "--quiet", "--seeds", "1,2", "--scenes"])
+        .arg(&fixture)
+        .output()
+        .expect("run vcs-slam");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--seeds needs generated scenes"), "{err}");
 }
