@@ -42,6 +42,9 @@ pub struct MapConfig {
     /// Seed / densify one Gaussian every `stride` pixels in x and y.
     pub stride: usize,
     /// Logit given to the labelled class of a new Gaussian (others 0).
+    /// Default 1, chosen with `mapping.lr_semantics` by measurement
+    /// (docs/BENCHMARKS.md, "Semantic fusion defaults"); 5 with SGS-SLAM's
+    /// rate keeps every seeded label (`configs/sgs_semantics.toml`).
     #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub label_logit: f32,
     /// Opacity logit of a new Gaussian (0 → opacity 0.5).
@@ -54,7 +57,7 @@ impl Default for MapConfig {
         Self {
             scale_kind: ScaleKind::Isotropic,
             stride: 1,
-            label_logit: 5.0,
+            label_logit: 1.0,
             opacity_logit: 0.0,
         }
     }
@@ -97,6 +100,17 @@ pub struct TrackingConfig {
     /// Gauss–Newton: converged when an accepted step moves the camera by
     /// less than this (metres of translation plus radians of rotation).
     pub gn_tolerance: f64,
+    /// Fault injection (a tracking glitch): every `perturb_every`-th frame
+    /// (t = k·perturb_every, k ≥ 1) the tracked pose is moved by
+    /// `perturb_m` metres and `perturb_rad` radians in seeded random
+    /// directions (ChaCha from `seed` and t) before the frame is mapped, so
+    /// its depth and labels land misaligned: the depth-inconsistent regions
+    /// VCSU is meant to catch. 0 = off (default).
+    pub perturb_every: usize,
+    /// Translation of a tracking glitch, metres.
+    pub perturb_m: f64,
+    /// Rotation of a tracking glitch, radians.
+    pub perturb_rad: f64,
 }
 
 /// Pose optimiser of the tracker.
@@ -122,6 +136,9 @@ impl Default for TrackingConfig {
             gn_eps_color: 0.01,
             gn_damping: 1e-3,
             gn_tolerance: 2e-5,
+            perturb_every: 0,
+            perturb_m: 0.02,
+            perturb_rad: 0.01,
         }
     }
 }
@@ -155,6 +172,9 @@ pub struct MappingConfig {
     pub lr_quats: f64,
     pub lr_opacity: f64,
     pub lr_log_scales: f64,
+    /// Adam rate of the semantic logits (logit units per step). Default
+    /// 0.025, chosen by measurement (docs/BENCHMARKS.md, "Semantic fusion
+    /// defaults"); SGS-SLAM's 2.5e-3 moves a logit ≤ 0.15 per 60-step round.
     pub lr_semantics: f64,
     pub adam_eps: f64,
     /// Run one more densify + mapping round on the last frame when the
@@ -190,7 +210,7 @@ impl Default for MappingConfig {
             lr_quats: 1e-3,
             lr_opacity: 0.05,
             lr_log_scales: 1e-3,
-            lr_semantics: 2.5e-3,
+            lr_semantics: 0.025,
             adam_eps: 1e-15,
             final_round: true,
             window_culling: true,
@@ -532,6 +552,8 @@ impl SlamConfig {
         pos("tracking.gn_eps_color", t.gn_eps_color)?;
         pos("tracking.gn_damping", t.gn_damping)?;
         nonneg("tracking.gn_tolerance", t.gn_tolerance)?;
+        nonneg("tracking.perturb_m", t.perturb_m)?;
+        nonneg("tracking.perturb_rad", t.perturb_rad)?;
         unit(
             "tracking.silhouette_threshold",
             t.silhouette_threshold as f64,
