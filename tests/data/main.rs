@@ -11,3 +11,4 @@ mod synth_corrupt;
 mod synth_geometry;
 mod synth_output;
 mod synth_replica_loader;
+mod synth_segmenter;

@@ -9,5 +9,7 @@ mod determinism;
 mod end_to_end;
 mod errors;
 mod finish;
+mod fusion;
+mod glitch;
 mod slam_common;
 mod tracking;

@@ -2,7 +2,7 @@
 //! frame's pose by the stated amount and nothing before it; off, the run is
 //! the default run bit for bit.
 
-mod slam_common;
+use crate::slam_common;
 
 use slam_common::*;
 use vcs_slam::geom::Pose;

@@ -10,7 +10,7 @@
 //! cube's interior is right on 44 / 98 / 100 / 99 % after rounds 3–6 when
 //! later labels are consistent, on ≤ 10 % when they are split.
 
-mod slam_common;
+use crate::slam_common;
 
 use slam_common::*;
 use vcs_slam::img::{ArgmaxRule, argmax_labels};
