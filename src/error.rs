@@ -32,6 +32,19 @@ pub enum Error {
     /// An in-memory value is invalid (NaN/Inf, wrong length, size mismatch, ...).
     #[error("invalid {what}: {msg}")]
     Invalid { what: String, msg: String },
+    /// The caller asked the run to stop (e.g. Ctrl-C / SIGTERM, through the
+    /// stop callback of [`crate::slam::run::RunOptions`]); `reason` says why.
+    #[error("interrupted: {reason}")]
+    Interrupted { reason: String },
+    /// A run stopped early after `frames` processed frames; `dir` holds its
+    /// partial outputs (and a checkpoint when the state was consistent).
+    /// `cause` is the error that stopped it.
+    #[error("run stopped after {frames} frames (partial outputs in {}): {cause}", dir.display())]
+    Stopped {
+        dir: PathBuf,
+        frames: usize,
+        cause: Box<Error>,
+    },
     /// An invariant of the library itself failed: a bug, not bad input.
     #[error("internal error (a bug in vcs-slam, please report it): {msg}")]
     Internal { msg: String },
@@ -65,6 +78,14 @@ impl Error {
         Error::Config {
             key: key.into(),
             msg: msg.into(),
+        }
+    }
+    /// The error that stopped a run: `cause` of [`Error::Stopped`], this
+    /// error itself otherwise.
+    pub fn root(&self) -> &Error {
+        match self {
+            Error::Stopped { cause, .. } => cause.root(),
+            e => e,
         }
     }
     /// Shorthand for [`Error::Internal`].

@@ -3,7 +3,7 @@
 
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
-use vcs_slam::slam::run::RunOutput;
+use vcs_slam::slam::run::{RunOptions, RunOutput};
 use vcs_slam::slam::{FrameResult, Preset, SlamConfig, Timing};
 
 /// Options shared by `run`, `ablate` and `bench`: where the config comes from.
@@ -40,6 +40,15 @@ pub struct Args {
     /// Process at most N frames.
     #[arg(long, value_name = "N")]
     pub frames: Option<usize>,
+    /// Write a checkpoint (`checkpoint.safetensors` in the run folder) after
+    /// every N frames; 0 = none (same as `--set checkpoint_every=N`).
+    #[arg(long, value_name = "N")]
+    pub checkpoint_every: Option<usize>,
+    /// Continue the stopped run in RUN_DIR from its checkpoint, with the
+    /// config stored there; the result is bit-identical to an
+    /// uninterrupted run.
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["config", "set", "preset", "frames"])]
+    pub resume: Option<PathBuf>,
     /// Folder that receives `<name>/`.
     #[arg(long, default_value = "runs", value_name = "DIR")]
     pub runs: PathBuf,
@@ -93,23 +102,77 @@ pub fn execute(
     if let Some(msg) = vcs_slam::slam::run::ensure_dataset(cfg)? {
         pb.println(msg);
     }
-    let out = vcs_slam::slam::run::run(cfg, runs, frames, &mut |r, t, n| report(pb, r, t, n))?;
+    let opts = RunOptions {
+        max_frames: frames,
+        ..Default::default()
+    };
+    let out = vcs_slam::slam::run::run_with(cfg, runs, &opts, &mut |r, t, n| report(pb, r, t, n))?;
     Ok(out)
 }
 
-pub fn main(args: Args) -> anyhow::Result<()> {
-    let preset = args.preset.as_deref().map(Preset::parse).transpose()?;
-    let mut cfg = args.cfg.resolve(preset)?;
-    if args.no_report {
-        cfg.eval.report = false;
+/// After a run stopped: where its outputs are, how to continue, and, when a
+/// signal stopped it, the shell's exit status for that signal (128 + n).
+fn stopped(e: vcs_slam::Error) -> anyhow::Result<()> {
+    if let vcs_slam::Error::Stopped { dir, .. } = &e {
+        let ck = dir.join(vcs_slam::slam::checkpoint::FILE);
+        if ck.is_file() {
+            eprintln!(
+                "partial outputs in {}; continue with `vcs-slam run --resume {}`",
+                dir.display(),
+                dir.display()
+            );
+        }
     }
-    let pb = progress_bar(args.quiet, &cfg.run_name());
-    let out = execute(&cfg, &args.runs, args.frames, &pb)?;
+    if let (vcs_slam::Error::Interrupted { .. }, Some(sig)) = (e.root(), super::signal::received())
+    {
+        eprintln!("Error: {e}");
+        std::process::exit(128 + sig);
+    }
+    Err(e.into())
+}
+
+pub fn main(args: Args) -> anyhow::Result<()> {
+    super::signal::install();
+    let stop = super::signal::stop_reason;
+    let mut opts = RunOptions {
+        stop: Some(&stop),
+        checkpoint_every: args.checkpoint_every,
+        report: args.no_report.then_some(false),
+        ..Default::default()
+    };
+    let (pb, res, report_on) = if let Some(dir) = &args.resume {
+        let name = dir.file_name().map(|s| s.to_string_lossy().into_owned());
+        let pb = progress_bar(args.quiet, &name.unwrap_or_default());
+        let res = vcs_slam::slam::run::resume(dir, &opts, &mut |r, t, n| report(&pb, r, t, n));
+        let on = res.as_ref().map_or(false, |_| {
+            vcs_slam::slam::SlamConfig::from_file(&dir.join("config.toml"))
+                .is_ok_and(|c| c.eval.report)
+        });
+        (pb, res, on)
+    } else {
+        let preset = args.preset.as_deref().map(Preset::parse).transpose()?;
+        let cfg = args.cfg.resolve(preset)?;
+        opts.max_frames = args.frames;
+        let pb = progress_bar(args.quiet, &cfg.run_name());
+        if let Some(msg) = vcs_slam::slam::run::ensure_dataset(&cfg)? {
+            pb.println(msg);
+        }
+        let runs = &args.runs;
+        let res =
+            vcs_slam::slam::run::run_with(&cfg, runs, &opts, &mut |r, t, n| report(&pb, r, t, n));
+        let on = cfg.eval.report && !args.no_report;
+        (pb, res, on)
+    };
     pb.finish_and_clear();
+    let out = match res {
+        Ok(out) => out,
+        Err(e) => return stopped(e),
+    };
+    let cfg_report = report_on;
     println!("{}", out.metrics.table());
     println!("final map: {} Gaussians", out.num_gaussians);
     println!("wrote {}", out.dir.display());
-    if cfg.eval.report {
+    if cfg_report {
         println!("report {}", out.dir.join("report/index.html").display());
     }
     Ok(())

@@ -69,6 +69,21 @@ pub enum TumCamera {
     Fr3,
 }
 
+/// What a run does with a frame that cannot be read or is invalid
+/// (truncated or undecodable image, size mismatch, NaN depth, label id out of
+/// range): `dataset.on_bad_frame`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OnBadFrame {
+    /// Stop the run with the error (partial outputs are still written).
+    #[default]
+    Fail,
+    /// Log the frame and the reason, count it in `metrics.json`, leave it out
+    /// of the trajectories and the evaluation, and track the next frame from
+    /// the motion-model prediction.
+    Skip,
+}
+
 /// The `[dataset]` TOML section.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -116,6 +131,9 @@ pub struct DatasetConfig {
     /// seconds for association.
     #[serde(default = "default_max_dt")]
     pub max_dt: f64,
+    /// What a run does with a bad frame (default: fail).
+    #[serde(default)]
+    pub on_bad_frame: OnBadFrame,
 }
 
 fn one() -> usize {
@@ -143,6 +161,7 @@ impl DatasetConfig {
             label_dir: None,
             tum_camera: None,
             max_dt: default_max_dt(),
+            on_bad_frame: OnBadFrame::Fail,
         }
     }
 

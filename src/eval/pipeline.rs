@@ -5,7 +5,7 @@
 //! dataset frame index, one set per eval frame ([`super::is_eval_frame`]):
 //! `color_%06d.png` (RGB), `depth_%06d.exr` (metres), `sem_%06d.png` (16-bit
 //! class ids = argmax), `uncert_%06d.exr` (uncertainty, higher = less certain;
-//! optional: used when present for the first eval frame, then required for all).
+//! optional: used when the folder holds any, then required for every eval frame).
 
 use super::auroc::{AurocAccumulator, error_detection_auroc};
 use super::boundary::{BoundaryF1Accumulator, DEFAULT_TOLERANCE_PX, frame_boundary_f1};
@@ -140,10 +140,13 @@ fn eval_frame(
         gt: f.gt_pose_wc,
         ..Default::default()
     };
-    let Some(dir) = renders.filter(|_| super::is_eval_frame(i)) else {
+    // The frame's own index names its renders: a dataset view that leaves
+    // frames out (a run's skipped frames) keeps the indices of the rest.
+    let t = f.index;
+    let Some(dir) = renders.filter(|_| super::is_eval_frame(t)) else {
         return Ok(out);
     };
-    let p = RenderPaths::new(dir, i);
+    let p = RenderPaths::new(dir, t);
     let (w, h) = (f.color.width, f.color.height);
     let color = read_checked(&p.color, io::read_color, (w, h, 3), true)?;
     let depth = read_checked(&p.depth, io::read_exr, (w, h, 1), true)?;
@@ -157,7 +160,7 @@ fn eval_frame(
         _ => None,
     };
     out.image = Some(FrameImageMetrics {
-        frame: i,
+        frame: t,
         psnr: psnr(&color, &f.color)?,
         psnr_splatam_compat: psnr_splatam_compat(&color, &f.color, &f.depth)?,
         ssim: ssim(&color, &f.color)?,
@@ -183,6 +186,18 @@ fn eval_frame(
         });
     }
     Ok(out)
+}
+
+/// True when `dir` holds any `uncert_*.exr` (the first eval frame of a
+/// run that skipped frame 0 is not frame 0).
+fn has_uncert(dir: &Path) -> bool {
+    std::fs::read_dir(dir).is_ok_and(|rd| {
+        rd.flatten().any(|e| {
+            let n = e.file_name();
+            let n = n.to_string_lossy();
+            n.starts_with("uncert_") && n.ends_with(".exr")
+        })
+    })
 }
 
 fn check_labels(path: &Path, pred: &LabelMap, gt: &LabelMap) -> Result<()> {
@@ -229,7 +244,7 @@ pub fn evaluate(
             return Err(Error::image(dir, "renders folder not found"));
         }
     }
-    let use_uncert = renders.is_some_and(|d| RenderPaths::new(d, 0).uncert.exists());
+    let use_uncert = renders.is_some_and(has_uncert);
     let net = if opts.lpips && renders.is_some() {
         Some(Lpips::alex()?)
     } else {

@@ -23,6 +23,37 @@ pub struct Metrics {
     pub rendering: Option<RenderMetrics>,
     pub semantic: Option<SemanticMetrics>,
     pub timing: Option<TimingSummary>,
+    /// How the SLAM run that wrote this ended (absent from `vcs-slam eval`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run: Option<RunStatus>,
+}
+
+/// How a SLAM run ended: `metrics.json` key `run`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunStatus {
+    /// False when the run stopped early; the metrics then cover the
+    /// processed frames only.
+    pub complete: bool,
+    /// The error that stopped the run (`None` when complete).
+    pub stop_reason: Option<String>,
+    /// Dataset index of the last frame processed (`None` before any).
+    pub last_frame: Option<usize>,
+    /// Frames processed (skipped ones not included).
+    pub frames_processed: usize,
+    /// Frames left out under `dataset.on_bad_frame = "skip"`.
+    pub frames_skipped: usize,
+    pub skipped: Vec<SkippedFrame>,
+    /// Peak resident set size of the process, bytes (`VmHWM`; `None` where
+    /// the OS does not report it). Of the last process when resumed.
+    pub peak_rss_bytes: Option<u64>,
+}
+
+/// A frame a run skipped, and why.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SkippedFrame {
+    /// Dataset index (after start/stride).
+    pub frame: usize,
+    pub reason: String,
 }
 
 /// Trajectory metrics over the frames with a GT pose.
@@ -225,6 +256,22 @@ impl Metrics {
                         a.frames_undefined
                     ),
                 );
+            }
+        }
+        if let Some(r) = &self.run {
+            if !r.complete {
+                let last = r.last_frame.map_or("none".into(), |f| f.to_string());
+                let why = r.stop_reason.as_deref().unwrap_or("unknown");
+                row(
+                    "run INCOMPLETE (last frame)",
+                    format!("{last}; stopped: {why}"),
+                );
+            }
+            if r.frames_skipped > 0 {
+                row("frames skipped (bad)", r.frames_skipped.to_string());
+            }
+            if let Some(b) = r.peak_rss_bytes {
+                row("peak RSS [MB]", format!("{:.0}", b as f64 / 1e6));
             }
         }
         if let Some(t) = &self.timing {

@@ -23,6 +23,10 @@ pub struct SlamConfig {
     /// Synthetic scene config (`configs/synth/*.toml`) to generate into
     /// `dataset.path` when that folder does not exist yet.
     pub generate: Option<PathBuf>,
+    /// Write `checkpoint.safetensors` into the run folder after every N-th
+    /// processed frame (0 = never; a run stopped between frames by the
+    /// caller or by a bad frame writes one anyway). See `slam::checkpoint`.
+    pub checkpoint_every: usize,
     pub dataset: DatasetConfig,
     pub map: MapConfig,
     pub tracking: TrackingConfig,
@@ -47,6 +51,10 @@ pub struct MapConfig {
     /// Opacity logit of a new Gaussian (0 → opacity 0.5).
     #[serde(serialize_with = "crate::serde_util::f32_short")]
     pub opacity_logit: f32,
+    /// Largest number of Gaussians the map may hold (0 = no limit). Seeding
+    /// and densification add at most the room left, a regular subsample of
+    /// their candidate pixels, and say so in `log.txt`; pruning is unchanged.
+    pub max_gaussians: usize,
 }
 
 impl Default for MapConfig {
@@ -56,6 +64,7 @@ impl Default for MapConfig {
             stride: 1,
             label_logit: 5.0,
             opacity_logit: 0.0,
+            max_gaussians: 0,
         }
     }
 }
@@ -293,6 +302,7 @@ impl Default for SlamConfig {
         Self {
             name: String::new(),
             seed: 0,
+            checkpoint_every: 0,
             generate: Some(PathBuf::from(format!("configs/synth/{DEFAULT_SCENE}.toml"))),
             dataset: DatasetConfig::new(DatasetKind::Replica, format!("data/{DEFAULT_SCENE}")),
             map: MapConfig::default(),

@@ -39,6 +39,42 @@ pub fn densify_mask(
         .collect()
 }
 
+/// When seeding at the pixels `mask` selects (all when `None`) on every
+/// `stride`-th pixel with valid `depth` would add more than `room` Gaussians,
+/// a mask of `room` of those candidates, evenly spread over them in
+/// row-major order (candidate j is kept when `⌊(j+1)·room/n⌋ > ⌊j·room/n⌋`),
+/// and the candidate count n. `None` when everything fits. The rule matches
+/// the candidate test of [`GaussianMap::seed_from_rgbd`].
+pub fn cap_mask(
+    depth: &Image,
+    mask: Option<&[bool]>,
+    stride: usize,
+    room: usize,
+) -> Option<(Vec<bool>, usize)> {
+    let (w, h) = (depth.width, depth.height);
+    let stride = stride.max(1);
+    let is_candidate = |p: usize| {
+        let z = depth.data[p];
+        z > 0.0 && z.is_finite() && mask.is_none_or(|m| m.get(p).copied().unwrap_or(false))
+    };
+    let grid = || {
+        (0..h)
+            .step_by(stride)
+            .flat_map(move |y| (0..w).step_by(stride).map(move |x| y * w + x))
+    };
+    let n = grid().filter(|&p| is_candidate(p)).count();
+    if n <= room {
+        return None;
+    }
+    let mut out = vec![false; w * h];
+    let (n64, r64) = (n as u128, room as u128);
+    for (j, p) in grid().filter(|&p| is_candidate(p)).enumerate() {
+        let j = j as u128;
+        out[p] = (j + 1) * r64 / n64 > j * r64 / n64;
+    }
+    Some((out, n))
+}
+
 /// Why Gaussians were pruned.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct PruneStats {

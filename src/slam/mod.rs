@@ -7,7 +7,8 @@
 //! - [`mapper`]: the mapping loss and one mapping round.
 //! - [`system`]: the online loop ([`System::process`]).
 //! - [`run`]: a whole run and its output folder; [`export`]: trajectories and
-//!   renders; [`frame_log`]: the per-frame record `frames.csv`.
+//!   renders; [`frame_log`]: the per-frame record `frames.csv`;
+//!   [`checkpoint`]: the checkpoint file a run continues from.
 
 pub mod config;
 pub mod densify;
@@ -18,8 +19,9 @@ pub mod system;
 pub mod tracker;
 
 pub use config::{Preset, SlamConfig, TrackOptimizer};
-pub use system::{FrameResult, System, Timing};
+pub use system::{FrameResult, RngState, System, SystemState, Timing};
 pub mod ablation;
+pub mod checkpoint;
 pub mod export;
 pub mod frame_log;
 pub mod generate;

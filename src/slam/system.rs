@@ -4,7 +4,7 @@
 //! and pruned; frame 0 and every 5th frame become keyframes.
 
 use super::config::SlamConfig;
-use super::densify::{PruneStats, densify_mask, prune};
+use super::densify::{PruneStats, cap_mask, densify_mask, prune};
 use super::keyframes::{Keyframe, sample_points, select_window};
 use super::mapper::{MappingStats, map_round};
 use super::stages::{MapTimes, TrackTimes};
@@ -39,6 +39,9 @@ pub struct FrameResult {
     pub pruned: PruneStats,
     /// Map size after this frame.
     pub num_gaussians: usize,
+    /// When `map.max_gaussians` limited this frame's seeding or
+    /// densification: the number of candidate pixels (`added` were added).
+    pub limited_from: Option<usize>,
     pub keyframe: bool,
     /// Wall time of tracking and of densify + mapping + pruning, seconds.
     pub tracking_seconds: f64,
@@ -91,6 +94,53 @@ pub struct System {
     /// Renders for tracking, densification and mapping, reusing its
     /// buffers from frame to frame.
     rasterizer: Rasterizer,
+    /// Candidate count of the latest seeding or densification when
+    /// `map.max_gaussians` limited it (reported, not state: reset each round).
+    limited_from: Option<usize>,
+}
+
+/// The state [`System`] carries from one frame to the next, beyond its
+/// config and intrinsics: what a checkpoint must hold to continue a run with
+/// the same bits (`slam::checkpoint`). Scratch buffers are not part of it.
+#[derive(Clone, Debug)]
+pub struct SystemState {
+    pub map: GaussianMap,
+    pub keyframes: Vec<Keyframe>,
+    /// World-to-camera pose of every frame so far (skipped frames included:
+    /// their motion-model prediction), in order.
+    pub poses_cw: Vec<Pose>,
+    /// The mapping-frame sampler, as (seed, stream, word position) of ChaCha8.
+    pub rng: RngState,
+    /// Metres; 0 before the map is seeded.
+    pub scene_radius: f32,
+    pub timing: Timing,
+    /// The last frame when it was not mapped (for [`System::finish`]).
+    pub pending: Option<Keyframe>,
+}
+
+/// The exact position of a ChaCha8 generator.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RngState {
+    pub seed: [u8; 32],
+    pub stream: u64,
+    /// Position in 32-bit words (68 significant bits).
+    pub word_pos: u128,
+}
+
+impl RngState {
+    fn of(rng: &ChaCha8Rng) -> Self {
+        Self {
+            seed: rng.get_seed(),
+            stream: rng.get_stream(),
+            word_pos: rng.get_word_pos(),
+        }
+    }
+    fn rng(&self) -> ChaCha8Rng {
+        let mut r = ChaCha8Rng::from_seed(self.seed);
+        r.set_stream(self.stream);
+        r.set_word_pos(self.word_pos);
+        r
+    }
 }
 
 impl System {
@@ -112,7 +162,102 @@ impl System {
             timing: Timing::default(),
             pending: None,
             rasterizer: Rasterizer::default(),
+            limited_from: None,
         })
+    }
+
+    /// A copy of the state carried between frames (see [`SystemState`]).
+    pub fn state(&self) -> SystemState {
+        SystemState {
+            map: self.map.clone(),
+            keyframes: self.keyframes.clone(),
+            poses_cw: self.poses_cw.clone(),
+            rng: RngState::of(&self.rng),
+            scene_radius: self.scene_radius,
+            timing: self.timing,
+            pending: self.pending.clone(),
+        }
+    }
+
+    /// A system that continues from `state` (taken by [`System::state`] from
+    /// a system with the same config, intrinsics and class count): fed the
+    /// same later frames it gives the same bits as the original would.
+    /// Errors when the state does not fit the config or the intrinsics.
+    pub fn from_state(cfg: SlamConfig, intr: Intrinsics, state: SystemState) -> Result<Self> {
+        let mut sys = Self::new(cfg, intr, state.map.num_classes)?;
+        if state.map.scale_kind != sys.cfg.map.scale_kind {
+            return Err(Error::invalid(
+                "system state",
+                format!(
+                    "map is {:?}, the config says map.scale_kind = {:?}",
+                    state.map.scale_kind, sys.cfg.map.scale_kind
+                ),
+            ));
+        }
+        state.map.validate()?;
+        let (w, h) = (intr.width, intr.height);
+        for kf in state.keyframes.iter().chain(&state.pending) {
+            let what = format!("system state: keyframe {}", kf.index);
+            kf.color.check_shape(&what, w, h, 3)?;
+            kf.depth.check_shape(&what, w, h, 1)?;
+            if kf.index >= state.poses_cw.len() {
+                return Err(Error::invalid(
+                    what,
+                    format!("index beyond the {} poses", state.poses_cw.len()),
+                ));
+            }
+            if let Some(l) = &kf.labels {
+                if (l.width, l.height) != (w, h) {
+                    return Err(Error::invalid(
+                        what,
+                        "label map size differs from the camera",
+                    ));
+                }
+            }
+        }
+        sys.map = state.map;
+        sys.keyframes = state.keyframes;
+        sys.poses_cw = state.poses_cw;
+        sys.rng = state.rng.rng();
+        sys.scene_radius = state.scene_radius;
+        sys.timing = state.timing;
+        sys.pending = state.pending;
+        Ok(sys)
+    }
+
+    /// The last frame when it was not mapped (what [`System::finish`] maps).
+    pub fn pending(&self) -> Option<&Keyframe> {
+        self.pending.as_ref()
+    }
+
+    /// The exact position of the mapping-frame sampler.
+    pub fn rng_state(&self) -> RngState {
+        RngState::of(&self.rng)
+    }
+
+    /// Candidate pixels of the latest seeding or densification (that of
+    /// [`System::finish`] included) when `map.max_gaussians` limited it.
+    pub fn last_round_limited(&self) -> Option<usize> {
+        self.limited_from
+    }
+
+    /// Records the next frame of the sequence as skipped (unreadable or
+    /// invalid): its pose is the motion-model prediction the tracker would
+    /// have started from (identity before any frame), so tracking of the
+    /// next frame continues from it; nothing else changes. Returns that pose.
+    pub fn skip(&mut self) -> Pose {
+        let t = self.poses_cw.len();
+        let pose = match t {
+            0 => Pose::IDENTITY,
+            1 => self.poses_cw[0],
+            _ if self.cfg.tracking.constant_velocity => {
+                constant_velocity(&self.poses_cw[t - 2], &self.poses_cw[t - 1])
+            }
+            _ => self.poses_cw[t - 1],
+        };
+        // Not counted in `timing.frames`: FPS is over processed frames.
+        self.poses_cw.push(pose);
+        pose
     }
 
     pub fn config(&self) -> &SlamConfig {
@@ -149,7 +294,10 @@ impl System {
         (self.rasterizer).render_images(&self.map, &self.intr, pose_cw, &req)
     }
 
-    fn check_frame(&self, f: &Frame) -> Result<()> {
+    /// Checks that `f` fits this system (sizes, finite colour and depth,
+    /// non-negative depth, label ids below C) without changing anything;
+    /// [`System::process`] runs it first.
+    pub fn check_frame(&self, f: &Frame) -> Result<()> {
         let (w, h) = (self.intr.width, self.intr.height);
         let what = |s: &str| format!("frame {} {s}", f.index);
         f.color.check_shape(&what("colour"), w, h, 3)?;
@@ -201,6 +349,9 @@ impl System {
         let start = Instant::now();
         self.check_frame(frame)?;
         let t = self.poses_cw.len();
+        // The first frame that is not skipped seeds the map (frame 0 unless
+        // the run skipped bad frames at the start).
+        let seeding = self.keyframes.is_empty();
         let labels = if self.map.num_classes > 0 {
             frame.labels.as_ref()
         } else {
@@ -215,19 +366,22 @@ impl System {
             added: 0,
             pruned: PruneStats::default(),
             num_gaussians: 0,
+            limited_from: None,
             keyframe: false,
             tracking_seconds: 0.0,
             mapping_seconds: 0.0,
         };
-        if t == 0 {
-            let opts = self.seed_options(0);
+        self.limited_from = None;
+        if seeding {
+            let opts = self.seed_options(t);
+            let cap = self.cap(&frame.depth, None);
             res.added = self.map.seed_from_rgbd(
                 &frame.color,
                 &frame.depth,
                 labels,
                 &self.intr,
                 &Pose::IDENTITY,
-                None,
+                cap.as_deref(),
                 self.cfg.map.stride,
                 &opts,
             )?;
@@ -275,16 +429,17 @@ impl System {
             depth: frame.depth.clone(),
             labels: labels.cloned(),
         };
-        if t % self.cfg.mapping.every == 0 {
-            let (added, stats, pruned) = self.map_at(&current, t > 0)?;
-            if t > 0 {
+        let mapped = seeding || t % self.cfg.mapping.every == 0;
+        if mapped {
+            let (added, stats, pruned) = self.map_at(&current, !seeding)?;
+            if !seeding {
                 res.added = added;
             }
             res.mapping = Some(stats);
             res.pruned = pruned;
         }
-        res.keyframe = t % self.cfg.mapping.keyframe_every == 0;
-        let mapped = t % self.cfg.mapping.every == 0;
+        res.limited_from = self.limited_from;
+        res.keyframe = seeding || t % self.cfg.mapping.keyframe_every == 0;
         self.pending = None;
         if res.keyframe {
             if !mapped {
@@ -326,7 +481,8 @@ impl System {
         window.push(current);
         lap.lap(&mut times.keyframes);
         let mut mcfg = self.cfg.mapping.clone();
-        if self.poses_cw.is_empty() {
+        // The seeding frame's round (no keyframe stored yet).
+        if self.keyframes.is_empty() {
             mcfg.iterations = mcfg.first_iterations;
         }
         let stats = map_round(
@@ -361,6 +517,7 @@ impl System {
             return Ok(None);
         }
         let start = Instant::now();
+        self.limited_from = None;
         let out = self.map_at(&current, true)?;
         let dt = start.elapsed().as_secs_f64();
         self.timing.mapping_seconds += dt;
@@ -391,6 +548,7 @@ impl System {
             dc.depth_error_factor,
         );
         let opts = self.seed_options(kf.index);
+        let mask = self.cap(&kf.depth, Some(&mask)).unwrap_or(mask);
         self.map.seed_from_rgbd(
             &kf.color,
             &kf.depth,
@@ -401,5 +559,18 @@ impl System {
             self.cfg.map.stride,
             &opts,
         )
+    }
+
+    /// The seeding mask under `map.max_gaussians` ([`cap_mask`]), `None`
+    /// when there is no limit or everything fits; records the candidate count.
+    fn cap(&mut self, depth: &crate::img::Image, mask: Option<&[bool]>) -> Option<Vec<bool>> {
+        let max = self.cfg.map.max_gaussians;
+        if max == 0 {
+            return None;
+        }
+        let room = max.saturating_sub(self.map.len());
+        let (m, n) = cap_mask(depth, mask, self.cfg.map.stride, room)?;
+        self.limited_from = Some(n);
+        Some(m)
     }
 }
