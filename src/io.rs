@@ -7,14 +7,40 @@ use crate::{Error, Result};
 use image::{DynamicImage, ImageBuffer, Luma, Rgb};
 use std::path::Path;
 
+/// The largest image any reader here decodes, in pixels (2^27, about
+/// 11 600 × 11 600: far beyond any RGB-D sensor). A header claiming more is
+/// an error before anything is allocated for the pixels.
+pub const MAX_PIXELS: u64 = 1 << 27;
+
+/// Checks a header's claimed size against [`MAX_PIXELS`].
+fn check_size(path: &Path, w: u64, h: u64) -> Result<()> {
+    if w.saturating_mul(h) > MAX_PIXELS {
+        return Err(Error::image(
+            path,
+            format!("header claims {w}x{h} pixels, more than the {MAX_PIXELS} this reader accepts"),
+        ));
+    }
+    Ok(())
+}
+
 fn decode(path: &Path) -> Result<DynamicImage> {
     if !path.exists() {
         return Err(Error::image(path, "file not found"));
     }
-    image::ImageReader::open(path)
-        .map_err(|e| Error::io(path, e))?
-        .with_guessed_format()
-        .map_err(|e| Error::io(path, e))?
+    let open = || {
+        image::ImageReader::open(path)
+            .map_err(|e| Error::io(path, e))?
+            .with_guessed_format()
+            .map_err(|e| Error::io(path, e))
+    };
+    // The header first, so a claimed 10^6 × 10^6 image fails before any
+    // pixel buffer is allocated (the decoder's own allocation limit, kept
+    // as well, would only catch it later).
+    let (w, h) = open()?
+        .into_dimensions()
+        .map_err(|e| Error::image(path, format!("cannot decode: {e}")))?;
+    check_size(path, w as u64, h as u64)?;
+    open()?
         .decode()
         .map_err(|e| Error::image(path, format!("cannot decode: {e}")))
 }
@@ -230,6 +256,18 @@ pub fn read_exr(path: &Path) -> Result<Image> {
     use exr::prelude::ReadLayers;
     if !path.exists() {
         return Err(Error::image(path, "file not found"));
+    }
+    // The header first: a claimed size over MAX_PIXELS fails before the
+    // decoder allocates the pixels.
+    let meta = exr::meta::MetaData::read_from_file(path, false)
+        .map_err(|e| Error::image(path, format!("cannot read EXR: {e}")))?;
+    for h in meta.headers.iter() {
+        let (w, hh) = (h.layer_size.0 as u64, h.layer_size.1 as u64);
+        check_size(
+            path,
+            w,
+            hh.saturating_mul(h.channels.list.len().max(1) as u64),
+        )?;
     }
     let image = exr::prelude::read()
         .no_deep_data()

@@ -84,7 +84,14 @@ fn sigint_keeps_partial_outputs_and_resume_matches_an_uninterrupted_run() {
     let cfg = config_file(&dir, &data, "sig", &[]);
     let cfg = cfg.to_str().unwrap();
     let runs = dir.join("b");
-    let mut child = spawn(&["run", "--config", cfg, "--quiet", "--runs", runs.to_str().unwrap()]);
+    let mut child = spawn(&[
+        "run",
+        "--config",
+        cfg,
+        "--quiet",
+        "--runs",
+        runs.to_str().unwrap(),
+    ]);
     let run = runs.join("sig");
     wait_for_log(&mut child, &run, "frame     3 ");
     kill(&child, "INT");
@@ -110,7 +117,14 @@ fn sigint_keeps_partial_outputs_and_resume_matches_an_uninterrupted_run() {
         .unwrap();
     assert!(st.success());
     let st = Command::new(BIN)
-        .args(["run", "--config", cfg, "--quiet", "--runs", dir.join("a").to_str().unwrap()])
+        .args([
+            "run",
+            "--config",
+            cfg,
+            "--quiet",
+            "--runs",
+            dir.join("a").to_str().unwrap(),
+        ])
         .stdout(Stdio::null())
         .status()
         .unwrap();
@@ -128,7 +142,14 @@ fn sigterm_stops_too_and_a_second_ctrl_c_exits_at_once() {
     let cfg = config_file(&dir, &data, "term", &["eval.report=true"]);
     let cfg = cfg.to_str().unwrap();
     let runs = dir.join("runs");
-    let args = ["run", "--config", cfg, "--quiet", "--runs", runs.to_str().unwrap()];
+    let args = [
+        "run",
+        "--config",
+        cfg,
+        "--quiet",
+        "--runs",
+        runs.to_str().unwrap(),
+    ];
     let run = runs.join("term");
 
     let mut child = spawn(&args);
@@ -136,7 +157,12 @@ fn sigterm_stops_too_and_a_second_ctrl_c_exits_at_once() {
     kill(&child, "TERM");
     let out = child.wait_with_output().unwrap();
     assert_eq!(out.status.code(), Some(143));
-    assert!(metrics(&run)["run"]["stop_reason"].as_str().unwrap().contains("SIGTERM"));
+    assert!(
+        metrics(&run)["run"]["stop_reason"]
+            .as_str()
+            .unwrap()
+            .contains("SIGTERM")
+    );
 
     // First Ctrl-C: the run starts writing its outputs ("STOPPING" in the
     // log); the second ends the process by the signal, before they are done.
@@ -156,6 +182,9 @@ fn sigterm_stops_too_and_a_second_ctrl_c_exits_at_once() {
         }
         assert_eq!(st.code(), Some(130), "{st}");
     }
-    assert!(killed, "a second SIGINT never ended the process by the signal");
+    assert!(
+        killed,
+        "a second SIGINT never ended the process by the signal"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -449,7 +449,14 @@ impl SlamConfig {
         if !overrides.is_empty() {
             cfg = cfg.with_overrides(overrides)?;
         }
-        cfg.validate()?;
+        cfg.validate().map_err(|e| match (file, e) {
+            // Name the file too: the bad value may have come from it.
+            (Some(p), Error::Config { key, msg }) => Error::Config {
+                key,
+                msg: format!("{msg} (config resolved from {})", p.display()),
+            },
+            (_, e) => e,
+        })?;
         Ok(cfg)
     }
 
