@@ -56,7 +56,7 @@ fn stop_checkpoint_resume_is_bit_identical() {
     // the checkpoint when it completes).
     let cfg = config(&data, "r", &["checkpoint_every=4"]);
     let full = run(&cfg, &dir.join("a"), None, &mut |_, _, _| {}).unwrap();
-    assert_eq!(full.metrics.run.as_ref().unwrap().complete, true);
+    assert!(full.metrics.run.as_ref().unwrap().complete);
     let a = dir.join("a/r");
     assert!(!a.join(checkpoint::FILE).exists());
     let log = std::fs::read_to_string(a.join("log.txt")).unwrap();

@@ -144,10 +144,9 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         let name = dir.file_name().map(|s| s.to_string_lossy().into_owned());
         let pb = progress_bar(args.quiet, &name.unwrap_or_default());
         let res = vcs_slam::slam::run::resume(dir, &opts, &mut |r, t, n| report(&pb, r, t, n));
-        let on = res.as_ref().map_or(false, |_| {
-            vcs_slam::slam::SlamConfig::from_file(&dir.join("config.toml"))
-                .is_ok_and(|c| c.eval.report)
-        });
+        let on = res.is_ok()
+            && vcs_slam::slam::SlamConfig::from_file(&dir.join("config.toml"))
+                .is_ok_and(|c| c.eval.report);
         (pb, res, on)
     } else {
         let preset = args.preset.as_deref().map(Preset::parse).transpose()?;

@@ -348,6 +348,18 @@ mod tests {
             }),
             semantic: None,
             timing: None,
+            run: Some(RunStatus {
+                complete: false,
+                stop_reason: Some("frame 6: bad".into()),
+                last_frame: Some(5),
+                frames_processed: 5,
+                frames_skipped: 1,
+                skipped: vec![SkippedFrame {
+                    frame: 2,
+                    reason: "x.png: truncated".into(),
+                }],
+                peak_rss_bytes: Some(123_456_789),
+            }),
         };
         let dir = std::env::temp_dir().join(format!("vcs_metrics_rt_{}", std::process::id()));
         let p = dir.join("metrics.json");
@@ -364,6 +376,8 @@ mod tests {
         assert_eq!((r.ms_ssim, r.per_frame[0].ms_ssim), (Some(0.8), None));
         assert_eq!((r.lpips, r.per_frame[0].lpips), (None, Some(0.125)));
         assert_eq!(r.per_frame[0].depth_l1_cm, 0.5);
+        assert_eq!(back.run, m.run);
+        assert!(text.contains("\"complete\": false"), "{text}");
         std::fs::write(&p, "{\"dataset\": 3}").unwrap();
         let e = Metrics::read_json(&p).unwrap_err().to_string();
         assert!(

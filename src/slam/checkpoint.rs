@@ -168,9 +168,12 @@ fn record_values(r: &FrameRecord) -> [f64; 16] {
     ]
 }
 
-/// Owned tensor bytes and their description, gathered before serialising.
+/// One tensor to write: name, dtype, shape, little-endian bytes.
+type Entry<'a> = (String, Dtype, Vec<usize>, Cow<'a, [u8]>);
+
+/// The tensors gathered before serialising (borrowed where possible).
 struct Tensors<'a> {
-    list: Vec<(String, Dtype, Vec<usize>, Cow<'a, [u8]>)>,
+    list: Vec<Entry<'a>>,
 }
 
 impl<'a> Tensors<'a> {
