@@ -4,6 +4,7 @@
 //! half-written one); `dataset.on_bad_frame = "skip"`; `map.max_gaussians`.
 
 mod run_support;
+mod slam_common;
 
 use run_support::*;
 use std::path::Path;
@@ -180,7 +181,11 @@ fn skip_policy_logs_counts_and_continues() {
         let b = std::fs::read(&p).unwrap();
         std::fs::write(&p, &b[..b.len() / 3]).unwrap();
     }
-    let cfg = config(&data, "s", &["dataset.on_bad_frame=skip"]);
+    let cfg = config(
+        &data,
+        "s",
+        &["dataset.on_bad_frame=skip", "eval.report=true"],
+    );
     let out = run(&cfg, &dir.join("runs"), None, &mut |_, _, _| {}).unwrap();
     let rdir = dir.join("runs/s");
     let r = out.metrics.run.as_ref().unwrap();
@@ -277,5 +282,127 @@ fn max_gaussians_bounds_the_map_and_says_so() {
     if cfg!(target_os = "linux") {
         assert!(rss.unwrap() > 1_000_000, "{rss:?}");
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The checkpoint codec at the `System` level: written after 4 frames,
+/// read back, continued for 3 more; the same bits as 7 frames in one go.
+#[test]
+fn system_from_checkpoint_continues_with_the_same_bits() {
+    use vcs_slam::slam::checkpoint::RunProgress;
+    use vcs_slam::slam::{SlamConfig, System};
+    let intr = slam_common::intrinsics(40, 30);
+    let cfg = SlamConfig::resolve(
+        None,
+        None,
+        &[
+            "tracking.iterations=6".into(),
+            "mapping.iterations=5".into(),
+            "mapping.first_iterations=10".into(),
+            "mapping.every=3".into(),
+            "mapping.keyframe_every=2".into(),
+            "seed=3".into(),
+        ],
+    )
+    .unwrap();
+    let frame = |i| slam_common::frame(i, &intr, &slam_common::trajectory(i));
+    let mut a = System::new(cfg.clone(), intr, slam_common::CLASSES).unwrap();
+    for i in 0..7 {
+        a.process(&frame(i)).unwrap();
+    }
+    a.finish().unwrap();
+
+    let mut b = System::new(cfg.clone(), intr, slam_common::CLASSES).unwrap();
+    for i in 0..4 {
+        b.process(&frame(i)).unwrap();
+    }
+    let dir = tmp("sysckpt");
+    let prog = RunProgress {
+        frames_total: 7,
+        next_frame: 4,
+        processed: (0..4).collect(),
+        timestamps: vec![0.0; 4],
+        gt_wc: vec![None; 4],
+        records: Vec::new(),
+        ..Default::default()
+    };
+    // Records are optional for the codec but must match the frame count.
+    let e = checkpoint::write(&dir, &b, &prog)
+        .and_then(|_| checkpoint::read(&dir.join(checkpoint::FILE)))
+        .unwrap_err();
+    assert!(e.to_string().contains("run.records"), "{e}");
+    let records = (0..4)
+        .map(|t| vcs_slam::slam::frame_log::FrameRecord {
+            t,
+            keyframe: false,
+            mapped: false,
+            lost: false,
+            track_loss_before: f64::NAN,
+            track_loss_after: 1.0,
+            track_pixels: 3,
+            track_iterations: 2,
+            map_iterations: 0,
+            map_loss_before: f64::NAN,
+            map_loss_after: f64::NAN,
+            added: 1,
+            pruned: 0,
+            gaussians: 9,
+            tracking_s: 0.5,
+            mapping_s: 0.25,
+        })
+        .collect::<Vec<_>>();
+    let prog = RunProgress { records, ..prog };
+    checkpoint::write(&dir, &b, &prog).unwrap();
+    let ck = checkpoint::read(&dir.join(checkpoint::FILE)).unwrap();
+    assert_eq!(ck.config, cfg);
+    assert_eq!(ck.progress.records.len(), 4);
+    assert!(ck.progress.records[0].track_loss_before.is_nan());
+    // Debug text: NaN fields compare equal there.
+    assert_eq!(
+        format!("{:?}", ck.progress.records),
+        format!("{:?}", prog.records)
+    );
+    assert_eq!(ck.system.map, *b.map());
+    assert_eq!(ck.system.rng, b.rng_state());
+    let mut c = System::from_state(ck.config, ck.intrinsics, ck.system).unwrap();
+    drop(b);
+    for i in 4..7 {
+        c.process(&frame(i)).unwrap();
+    }
+    c.finish().unwrap();
+    assert!(a.map() == c.map(), "maps differ");
+    let bits = |s: &System| {
+        s.trajectory_cw()
+            .iter()
+            .flat_map(|p| {
+                [p.rotation.x, p.rotation.y, p.rotation.z, p.rotation.w]
+                    .into_iter()
+                    .chain(p.translation.to_array())
+                    .map(f64::to_bits)
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&a), bits(&c));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn io_error_mid_run_stops_with_partial_outputs() {
+    let dir = tmp("ioerr");
+    let data = dataset(&dir);
+    let cfg = config(&data, "io", &["checkpoint_every=4"]);
+    let rdir = dir.join("runs/io");
+    // After frame 1 the checkpoint's temporary path becomes a folder, so
+    // writing the checkpoint after frame 3 fails like a full disk would.
+    let e = run(&cfg, &dir.join("runs"), None, &mut |r, _, _| {
+        if r.t == 1 {
+            std::fs::create_dir_all(rdir.join(checkpoint::TEMP_FILE)).unwrap();
+        }
+    })
+    .unwrap_err();
+    assert!(matches!(e, Error::Stopped { frames: 4, .. }), "{e}");
+    assert!(matches!(e.root(), Error::Io { .. }), "{e}");
+    assert!(e.to_string().contains(checkpoint::TEMP_FILE), "{e}");
+    assert_partial(&rdir, 4, checkpoint::TEMP_FILE);
     let _ = std::fs::remove_dir_all(&dir);
 }

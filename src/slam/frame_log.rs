@@ -115,7 +115,8 @@ pub fn write_csv(path: &Path, records: &[FrameRecord]) -> Result<()> {
 
 /// Reads a `frames.csv`. Errors name the file, line and column: a wrong
 /// header, a wrong field count, a malformed or non-finite number, a flag
-/// other than 0/1, or rows whose `t` is not 0, 1, 2, ... in order.
+/// other than 0/1, or rows whose `t` does not increase (it skips the frames
+/// a run left out under `dataset.on_bad_frame = "skip"`).
 pub fn read_csv(path: &Path) -> Result<Vec<FrameRecord>> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let mut lines = text.lines().enumerate();
@@ -185,12 +186,14 @@ pub fn read_csv(path: &Path) -> Result<Vec<FrameRecord>> {
             tracking_s: num(14)?,
             mapping_s: num(15)?,
         };
-        if r.t != out.len() {
-            return Err(Error::parse(
-                path,
-                ln,
-                format!("frame t = {}, expected {} (rows in order)", r.t, out.len()),
-            ));
+        if let Some(prev) = out.last().map(|p: &FrameRecord| p.t) {
+            if r.t <= prev {
+                return Err(Error::parse(
+                    path,
+                    ln,
+                    format!("frame t = {} after t = {prev} (rows in increasing t)", r.t),
+                ));
+            }
         }
         out.push(r);
     }
@@ -248,7 +251,7 @@ mod tests {
                 ":3: column `track_loss_before`",
             ),
             (text.replacen("1,0,0,1,", "1,0,0,2,", 1), "column `lost`"),
-            (text.replacen("\n1,", "\n5,", 1), "frame t = 5"),
+            (text.replacen("\n1,", "\n0,", 1), "frame t = 0 after t = 0"),
             (text.replacen("t,", "frame,", 1), ":1:"),
             (text.replacen(",0.25,", ",", 1), "fields"),
         ] {

@@ -522,7 +522,7 @@ impl Driver {
                 }
             } else {
                 let _ = self.log.line(
-                    "no checkpoint of this state (the frame stopped midway); --resume continues from the last one written",
+                    "no checkpoint of this state (stopped inside a frame, or the checkpoint write failed); --resume continues from the last one written, if any",
                 );
             }
         }
