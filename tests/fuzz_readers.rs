@@ -1,7 +1,8 @@
 //! Fuzzing every reader of user files with mutated valid files (proptest):
 //! PLY maps, TUM trajectories, the Replica loader (`traj.txt`, `scene.json`,
-//! 16-bit depth and label PNGs, colour PNGs), camera JSON, TOML configs,
-//! EXR images and run checkpoints. Each case must return — `Ok`, or an
+//! 16-bit depth and label PNGs, colour PNGs), the TUM (`rgb.txt`,
+//! `depth.txt`) and ScanNet (`pose/*.txt`, intrinsics) text files, camera
+//! JSON, TOML configs, EXR images and run checkpoints. Each case must return — `Ok`, or an
 //! error whose message names the file — and never panic. Seeds are the
 //! committed fixtures or files written by the library itself.
 //!
@@ -290,6 +291,76 @@ fn fuzz_replica_file(what: &str, tag: &str, file: &str) {
         ds.frame(0).map(|_| ())
     });
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A loader over a copy of `fixtures/<layout>` with `file` mutated.
+fn fuzz_layout_file(
+    what: &str,
+    tag: &str,
+    layout: &str,
+    file: &str,
+    cfg: impl Fn(&Path) -> vcs_slam::data::DatasetConfig,
+) {
+    let dir = run_support::tmp(tag);
+    let root = dir.join("seq");
+    copy_dir(&fixture(layout), &root);
+    let seed = std::fs::read(root.join(file)).unwrap();
+    let cfg = cfg(&root);
+    fuzz(what, &seed, &root.join(file), |_| {
+        let (ds, _) = vcs_slam::data::open_quiet(&cfg)?;
+        ds.frame(0).map(|_| ())
+    });
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn tum_config(root: &Path) -> vcs_slam::data::DatasetConfig {
+    let mut c = vcs_slam::data::DatasetConfig::new(vcs_slam::data::DatasetKind::Tum, root);
+    // The fixture's frames are 64×48, not a TUM camera's 640×480.
+    c.intrinsics = Some(vcs_slam::data::IntrinsicsOverride {
+        fx: 50.0,
+        fy: 50.0,
+        cx: 31.5,
+        cy: 23.5,
+    });
+    c
+}
+
+fn scannet_config(root: &Path) -> vcs_slam::data::DatasetConfig {
+    let mut c = vcs_slam::data::DatasetConfig::new(vcs_slam::data::DatasetKind::Scannet, root);
+    c.label_dir = Some("label-filt".into());
+    c
+}
+
+#[test]
+fn fuzz_tum_lists() {
+    fuzz_layout_file("TUM rgb.txt", "fuzz_tum_rgb", "tum", "rgb.txt", tum_config);
+    fuzz_layout_file(
+        "TUM depth.txt",
+        "fuzz_tum_depth",
+        "tum",
+        "depth.txt",
+        tum_config,
+    );
+}
+
+#[test]
+fn fuzz_scannet_text() {
+    let pose = "pose/0.txt";
+    fuzz_layout_file(
+        "ScanNet pose",
+        "fuzz_sn_pose",
+        "scannet",
+        pose,
+        scannet_config,
+    );
+    let k = "intrinsic/intrinsic_color.txt";
+    fuzz_layout_file(
+        "ScanNet intrinsics",
+        "fuzz_sn_k",
+        "scannet",
+        k,
+        scannet_config,
+    );
 }
 
 #[test]

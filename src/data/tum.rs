@@ -78,14 +78,36 @@ pub fn open(cfg: &DatasetConfig) -> Result<Sequence> {
             timestamp: e.timestamp,
         });
     }
+    if stored.is_empty() {
+        return Err(Error::parse(
+            &rgb_path,
+            None,
+            format!(
+                "no frames: {} colour entries here, {} in {}, none associated within max_dt = {} s",
+                rgb.len(),
+                depth.len(),
+                depth_path.display(),
+                cfg.max_dt
+            ),
+        ));
+    }
     let dropped = rgb.len() - stored.len();
     let total = stored.len();
     let (sel, range) = select(total, cfg)?;
     let frames: Vec<FrameFiles> = sel.iter().map(|&i| stored[i].clone()).collect();
     for f in &frames {
-        for p in [&f.color, &f.depth] {
-            if !p.exists() {
-                return Err(Error::image(p, "file not found"));
+        for (p, list) in [(&f.color, &rgb_path), (&f.depth, &depth_path)] {
+            if !p.is_file() {
+                // Name the list too: the path may be a typo there.
+                let what = if p.exists() {
+                    "not a file"
+                } else {
+                    "file not found"
+                };
+                return Err(Error::image(
+                    p,
+                    format!("{what} (listed in {})", list.display()),
+                ));
             }
         }
     }
