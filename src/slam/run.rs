@@ -259,11 +259,11 @@ pub fn resume(run_dir: &Path, opts: &RunOptions, progress: Progress) -> Result<R
         std::fs::remove_file(&tmp).map_err(|e| Error::io(&tmp, e))?;
     }
     if !ck_path.is_file() {
-        return Err(Error::io(
-            &ck_path,
-            std::io::Error::new(
-                std::io::ErrorKind::NotFound,
-                "no checkpoint to resume from (a finished run removes its checkpoint)",
+        return Err(Error::invalid(
+            "resume",
+            format!(
+                "{} not found: no checkpoint to resume from (a finished run removes its checkpoint)",
+                ck_path.display()
             ),
         ));
     }
