@@ -23,6 +23,37 @@ pub struct Metrics {
     pub rendering: Option<RenderMetrics>,
     pub semantic: Option<SemanticMetrics>,
     pub timing: Option<TimingSummary>,
+    /// How the SLAM run that wrote this ended (absent from `vcs-slam eval`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run: Option<RunStatus>,
+}
+
+/// How a SLAM run ended: `metrics.json` key `run`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunStatus {
+    /// False when the run stopped early; the metrics then cover the
+    /// processed frames only.
+    pub complete: bool,
+    /// The error that stopped the run (`None` when complete).
+    pub stop_reason: Option<String>,
+    /// Dataset index of the last frame processed (`None` before any).
+    pub last_frame: Option<usize>,
+    /// Frames processed (skipped ones not included).
+    pub frames_processed: usize,
+    /// Frames left out under `dataset.on_bad_frame = "skip"`.
+    pub frames_skipped: usize,
+    pub skipped: Vec<SkippedFrame>,
+    /// Peak resident set size of the process, bytes (`VmHWM`; `None` where
+    /// the OS does not report it). Of the last process when resumed.
+    pub peak_rss_bytes: Option<u64>,
+}
+
+/// A frame a run skipped, and why.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SkippedFrame {
+    /// Dataset index (after start/stride).
+    pub frame: usize,
+    pub reason: String,
 }
 
 /// Trajectory metrics over the frames with a GT pose.
@@ -257,6 +288,22 @@ impl Metrics {
                 );
             }
         }
+        if let Some(r) = &self.run {
+            if !r.complete {
+                let last = r.last_frame.map_or("none".into(), |f| f.to_string());
+                let why = r.stop_reason.as_deref().unwrap_or("unknown");
+                row(
+                    "run INCOMPLETE (last frame)",
+                    format!("{last}; stopped: {why}"),
+                );
+            }
+            if r.frames_skipped > 0 {
+                row("frames skipped (bad)", r.frames_skipped.to_string());
+            }
+            if let Some(b) = r.peak_rss_bytes {
+                row("peak RSS [MB]", format!("{:.0}", b as f64 / 1e6));
+            }
+        }
         if let Some(t) = &self.timing {
             row(
                 "tracking / mapping / SLAM FPS",
@@ -331,6 +378,18 @@ mod tests {
             }),
             semantic: None,
             timing: None,
+            run: Some(RunStatus {
+                complete: false,
+                stop_reason: Some("frame 6: bad".into()),
+                last_frame: Some(5),
+                frames_processed: 5,
+                frames_skipped: 1,
+                skipped: vec![SkippedFrame {
+                    frame: 2,
+                    reason: "x.png: truncated".into(),
+                }],
+                peak_rss_bytes: Some(123_456_789),
+            }),
         };
         let dir = std::env::temp_dir().join(format!("vcs_metrics_rt_{}", std::process::id()));
         let p = dir.join("metrics.json");
@@ -347,6 +406,8 @@ mod tests {
         assert_eq!((r.ms_ssim, r.per_frame[0].ms_ssim), (Some(0.8), None));
         assert_eq!((r.lpips, r.per_frame[0].lpips), (None, Some(0.125)));
         assert_eq!(r.per_frame[0].depth_l1_cm, 0.5);
+        assert_eq!(back.run, m.run);
+        assert!(text.contains("\"complete\": false"), "{text}");
         std::fs::write(&p, "{\"dataset\": 3}").unwrap();
         let e = Metrics::read_json(&p).unwrap_err().to_string();
         assert!(
