@@ -7,3 +7,6 @@ mod ablate;
 mod eval;
 mod render;
 mod report;
+#[path = "../slam/run_support.rs"]
+mod run_support;
+mod signal;

@@ -5,8 +5,11 @@
 
 mod bad_input;
 mod data_fixtures;
+mod fuzz_readers;
 mod loaders;
 mod resample;
+#[path = "../slam/run_support.rs"]
+mod run_support;
 mod synth_corrupt;
 mod synth_geometry;
 mod synth_output;

@@ -11,5 +11,7 @@ mod errors;
 mod finish;
 mod fusion;
 mod glitch;
+mod run_support;
 mod slam_common;
+mod stop_resume;
 mod tracking;

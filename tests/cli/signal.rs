@@ -4,7 +4,7 @@
 //! as an uninterrupted run; a second Ctrl-C ends the process at once.
 #![cfg(unix)]
 
-mod run_support;
+use crate::run_support;
 
 use run_support::*;
 use std::os::unix::process::ExitStatusExt;

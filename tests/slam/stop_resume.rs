@@ -3,8 +3,8 @@
 //! checkpoints and `resume` (also from an older checkpoint beside a
 //! half-written one); `dataset.on_bad_frame = "skip"`; `map.max_gaussians`.
 
-mod run_support;
-mod slam_common;
+use crate::run_support;
+use crate::slam_common;
 
 use run_support::*;
 use std::path::Path;

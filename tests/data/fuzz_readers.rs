@@ -11,7 +11,7 @@
 //! vertices, PNG and EXR headers claiming 10^6 × 10^6 pixels) must fail at
 //! once, before anything that size is allocated.
 
-mod run_support;
+use crate::run_support;
 
 use proptest::prelude::*;
 use proptest::sample::Index;
