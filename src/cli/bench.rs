@@ -49,6 +49,20 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         rayon::current_num_threads()
     );
     println!("tracking {tf:.3} FPS · mapping {mf:.3} FPS · SLAM {sf:.3} FPS (frames preloaded)");
+    let rast = sys.rasterizer();
+    if let Some(dev) = rast.device_name() {
+        let x = rast.transfers();
+        let per = |v: f64| v / n as f64;
+        println!(
+            "backend {} on {dev}: per frame {:.2} MB up ({:.1} ms), {:.2} MB down ({:.1} ms incl. kernels), {:.0} submits",
+            cfg.render.backend,
+            per(x.upload_bytes as f64) / 1e6,
+            per(x.upload_s) * 1e3,
+            per(x.download_bytes as f64) / 1e6,
+            per(x.download_s) * 1e3,
+            per(x.submits as f64)
+        );
+    }
     println!(
         "per frame: tracking {:.3} s, mapping {:.3} s; final map {} Gaussians",
         t.tracking_seconds / n as f64,

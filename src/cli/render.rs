@@ -19,6 +19,10 @@ pub struct Args {
     /// Output directory (created): color.png, depth.exr, silhouette.png, semantic.png.
     #[arg(long)]
     pub out: PathBuf,
+    /// Render backend: `cpu` (default) or `wgpu` (a build with the `wgpu`
+    /// feature and an adapter).
+    #[arg(long, default_value = "cpu")]
+    pub backend: vcs_slam::render::Backend,
 }
 
 pub fn main(args: Args) -> anyhow::Result<()> {
@@ -29,8 +33,9 @@ pub fn main(args: Args) -> anyhow::Result<()> {
         depth2: false,
         ..RenderRequest::ALL
     };
+    let mut rast = Rasterizer::new(args.backend)?;
     let t = std::time::Instant::now();
-    let (out, saved) = Rasterizer::default().render(&map, &intr, &pose_cw, &req)?;
+    let (out, saved) = rast.render(&map, &intr, &pose_cw, &req)?;
     let secs = t.elapsed().as_secs_f64();
     std::fs::create_dir_all(&args.out)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.out.display()))?;

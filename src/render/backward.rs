@@ -21,20 +21,20 @@ use std::time::Instant;
 
 /// One active upstream channel: which record feature it multiplies, and its
 /// plane of `∂L/∂image`.
-struct Active<'a> {
-    feat: usize,
-    plane: &'a [f32],
+pub(crate) struct Active<'a> {
+    pub feat: usize,
+    pub plane: &'a [f32],
 }
 
 /// A given upstream image with the name its errors use.
-type Named<'a> = (String, &'a Image);
+pub(crate) type Named<'a> = (String, &'a Image);
 
 /// Shape-checks the given upstream images and lists their channels. Their
 /// finiteness is checked later, fused into the per-tile gather (one pass
 /// over the images instead of two); [`check_finite_all`] then gives the
 /// exact error. An error here first reports a non-finite value in an
 /// earlier image, as a check of each image in turn would.
-fn collect_active<'a>(
+pub(crate) fn collect_active<'a>(
     saved: &Saved,
     grads: &'a ImageGrads,
 ) -> Result<(Vec<Active<'a>>, Vec<Named<'a>>)> {
@@ -76,7 +76,7 @@ fn collect_active<'a>(
 }
 
 /// The first non-finite value of the images, in order, as an error.
-fn check_finite_all(named: &[Named]) -> Result<()> {
+pub(crate) fn check_finite_all(named: &[Named]) -> Result<()> {
     named
         .iter()
         .try_for_each(|(what, img)| img.check_finite(what))
@@ -273,7 +273,7 @@ pub(crate) fn backward(
 
 /// Gradient arrays shaped like `map` with unspecified contents (tens of
 /// MB, from `pool`): [`reduce::reduce`] writes every entry.
-fn uninit_like(pool: &mut BufferPool, map: &GaussianMap) -> MapGrads {
+pub(crate) fn uninit_like(pool: &mut BufferPool, map: &GaussianMap) -> MapGrads {
     let mut z = |v: &Vec<f32>| pool.take_for_overwrite(v.len());
     MapGrads {
         means: z(&map.means),

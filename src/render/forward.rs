@@ -32,6 +32,71 @@ pub(crate) fn forward(
     pose_cw: &Pose,
     request: &RenderRequest,
 ) -> Result<(RenderOutput, Saved)> {
+    let p = prepare(sc, map, intr, pose_cw, request)?;
+    let t2 = Instant::now();
+    let (w, h) = (intr.width, intr.height);
+    let (out, final_t, last, blends, wins) = rasterize(
+        &mut sc.floats,
+        &p.records,
+        &p.feats,
+        p.nfp,
+        &p.bins,
+        &p.layout,
+        w,
+        h,
+        p.rec,
+    );
+    let t3 = Instant::now();
+    let saved = Saved {
+        intr: Some(*intr),
+        pose: *pose_cw,
+        num_gaussians: map.len(),
+        layout: p.layout,
+        ids: p.ids,
+        bins: p.bins,
+        records: p.records,
+        feats: p.feats,
+        nfp: p.nfp,
+        final_t,
+        last,
+        blends,
+        wins,
+        timings: ForwardTimings {
+            project: p.project,
+            bin: p.bin,
+            raster: (t3 - t2).as_secs_f64(),
+        },
+        ..Default::default()
+    };
+    Ok((out, saved))
+}
+
+/// Everything of a forward before the compositing: the visible splats
+/// (Gaussian order), their tile binning, packed records and feature rows,
+/// the previous frame's index buffers to reuse, and the seconds spent.
+/// Shared by every backend (the GPU one composites these on the device).
+pub(crate) struct Prepared {
+    pub layout: Layout,
+    pub ids: Vec<u32>,
+    pub bins: Bins,
+    pub records: Vec<f32>,
+    pub feats: Vec<f32>,
+    pub nfp: usize,
+    pub rec: Recycled,
+    /// Seconds of the projection and of the binning and packing.
+    pub project: f64,
+    pub bin: f64,
+}
+
+/// Projection, compaction, binning and packing of [`forward`] (see there),
+/// on checked inputs.
+pub(crate) fn prepare(
+    sc: &mut Scratch,
+    map: &GaussianMap,
+    intr: &Intrinsics,
+    pose_cw: &Pose,
+    request: &RenderRequest,
+) -> Result<Prepared> {
     // The map's values are checked in the passes that read them anyway,
     // so it is not scanned separately (22 MB at 640×480 with 200k Gaussians
     // and C = 16): the geometry of each chunk right before it is projected
@@ -114,42 +179,20 @@ pub(crate) fn forward(
     if bad || packed_bad {
         return Err(map_error(map));
     }
-    let t2 = Instant::now();
-    let (out, final_t, last, blends, wins) = rasterize(
-        &mut sc.floats,
-        &records,
-        &feats,
-        nfp,
-        &bins,
-        &layout,
-        w,
-        h,
-        rec,
-    );
     sc.projected = projected;
     sc.splats = splats;
-    let t3 = Instant::now();
-    let saved = Saved {
-        intr: Some(*intr),
-        pose: *pose_cw,
-        num_gaussians: map.len(),
+    let t2 = Instant::now();
+    Ok(Prepared {
         layout,
         ids,
         bins,
         records,
         feats,
         nfp,
-        final_t,
-        last,
-        blends,
-        wins,
-        timings: ForwardTimings {
-            project: (t1 - t0).as_secs_f64(),
-            bin: (t2 - t1).as_secs_f64(),
-            raster: (t3 - t2).as_secs_f64(),
-        },
-    };
-    Ok((out, saved))
+        rec,
+        project: (t1 - t0).as_secs_f64(),
+        bin: (t2 - t1).as_secs_f64(),
+    })
 }
 
 /// Writes the packed record of the splat at `pos` of the projected list

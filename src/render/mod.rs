@@ -24,6 +24,8 @@ mod bin;
 mod cull;
 mod forward;
 mod forward_tile;
+#[cfg(feature = "wgpu")]
+mod gpu;
 mod layout;
 mod mem;
 mod pool;
@@ -36,7 +38,7 @@ mod window;
 pub use cull::visible_in_any;
 pub use layout::TILE;
 pub use project::{DILATION, GUARD, NEAR};
-pub use rasterizer::{Backend, Rasterizer, Spare};
+pub use rasterizer::{Backend, Rasterizer, Spare, Transfers};
 
 use crate::geom::{Intrinsics, Pose};
 use crate::img::Image;
@@ -158,6 +160,11 @@ pub struct Saved {
     /// Per tile, the pixel windows in which the forward blended, per splat.
     pub(crate) wins: Vec<TileWins>,
     pub(crate) timings: ForwardTimings,
+    /// The backend that rendered it (a backward runs on the same one).
+    pub(crate) backend: Backend,
+    /// The GPU backend's number for this render, so a backward right after
+    /// it finds the render's buffers still on the device (0: none).
+    pub(crate) device_token: u64,
 }
 
 impl Saved {
@@ -248,7 +255,23 @@ pub fn render_backward(
 
 /// Checks that `saved` comes from a render of `map` (its size) with `intr`
 /// and `pose_cw`.
-fn check_saved(map: &GaussianMap, intr: &Intrinsics, pose_cw: &Pose, saved: &Saved) -> Result<()> {
+fn check_saved(
+    backend: Backend,
+    map: &GaussianMap,
+    intr: &Intrinsics,
+    pose_cw: &Pose,
+    saved: &Saved,
+) -> Result<()> {
+    if saved.backend != backend {
+        return Err(Error::invalid(
+            "render backward",
+            format!(
+                "`saved` comes from a render by the `{}` backend, this rasterizer is `{}`",
+                saved.backend.name(),
+                backend.name()
+            ),
+        ));
+    }
     if saved.intr != Some(*intr) || saved.pose != *pose_cw || saved.num_gaussians != map.len() {
         return Err(Error::invalid(
             "render backward",

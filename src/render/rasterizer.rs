@@ -16,26 +16,41 @@ use crate::img::Image;
 use crate::map::{GaussianMap, MapGrads};
 use crate::{Error, Result};
 
-/// Which implementation renders. Only the CPU tile rasterizer exists today;
-/// it is the reference every other backend is to be checked against bit
-/// for bit where the arithmetic allows, and within tolerance elsewhere.
+/// Which implementation renders, as `[render] backend` names it.
+///
+/// The CPU tile rasterizer is the reference; the `wgpu` backend runs the
+/// compositing forward and backward as WGSL compute kernels and is checked
+/// against it (docs/RENDERING.md, "The wgpu backend"). Both names always
+/// parse; [`Rasterizer::new`] reports a backend this build or machine cannot
+/// run.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum Backend {
     /// The CPU tile rasterizer of this module (rayon, SIMD where the CPU
     /// has it; same bits for any thread count).
     #[default]
     Cpu,
+    /// WGSL compute kernels on a `wgpu` adapter (cargo feature `wgpu`):
+    /// projection, binning and the per-Gaussian reduction stay on the CPU,
+    /// the compositing forward and backward run on the device.
+    Wgpu,
 }
 
 impl Backend {
     /// Every backend, in the order of [`Backend::name`]'s list.
-    pub const ALL: [Backend; 1] = [Backend::Cpu];
+    pub const ALL: [Backend; 2] = [Backend::Cpu, Backend::Wgpu];
 
-    /// The name a config or command line gives it: `cpu`.
+    /// The name a config or command line gives it: `cpu` or `wgpu`.
     pub fn name(self) -> &'static str {
         match self {
             Backend::Cpu => "cpu",
+            Backend::Wgpu => "wgpu",
         }
+    }
+}
+
+impl std::fmt::Display for Backend {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 
@@ -52,6 +67,19 @@ impl std::str::FromStr for Backend {
                     format!("unknown backend `{s}` (one of: {})", names.join(", ")),
                 )
             })
+    }
+}
+
+impl serde::Serialize for Backend {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Backend {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        s.parse().map_err(serde::de::Error::custom)
     }
 }
 
@@ -94,12 +122,16 @@ pub struct Rasterizer {
 /// The state of each backend.
 enum Engine {
     Cpu(Box<Scratch>),
+    #[cfg(feature = "wgpu")]
+    Wgpu(Box<super::gpu::Gpu>),
 }
 
 impl Default for Rasterizer {
     /// A CPU rasterizer.
     fn default() -> Self {
-        Self::new(Backend::Cpu)
+        Self {
+            engine: Engine::Cpu(Box::default()),
+        }
     }
 }
 
@@ -112,18 +144,55 @@ impl std::fmt::Debug for Rasterizer {
 }
 
 impl Rasterizer {
-    /// A rasterizer of the given backend, with no buffers yet.
-    pub fn new(backend: Backend) -> Self {
+    /// A rasterizer of the given backend, with no buffers yet. For
+    /// [`Backend::Wgpu`] this opens the first adapter `wgpu` offers (high
+    /// performance preferred; `WGPU_BACKEND` / `WGPU_ADAPTER_NAME` pick
+    /// another) and compiles the kernels. Errors (never falls back to the
+    /// CPU) when this build has no `wgpu` feature, when no adapter is
+    /// found, or when the device refuses the kernels.
+    pub fn new(backend: Backend) -> Result<Self> {
         let engine = match backend {
             Backend::Cpu => Engine::Cpu(Box::default()),
+            #[cfg(feature = "wgpu")]
+            Backend::Wgpu => Engine::Wgpu(Box::new(super::gpu::Gpu::new()?)),
+            #[cfg(not(feature = "wgpu"))]
+            Backend::Wgpu => {
+                return Err(Error::config(
+                    "render.backend",
+                    "`wgpu` needs a build with the cargo feature `wgpu` \
+                     (cargo build --release --features wgpu); this one has only `cpu`",
+                ));
+            }
         };
-        Self { engine }
+        Ok(Self { engine })
     }
 
     /// Which backend renders.
     pub fn backend(&self) -> Backend {
         match self.engine {
             Engine::Cpu(_) => Backend::Cpu,
+            #[cfg(feature = "wgpu")]
+            Engine::Wgpu(_) => Backend::Wgpu,
+        }
+    }
+
+    /// The device a [`Backend::Wgpu`] rasterizer runs on (adapter name and
+    /// type), `None` for the CPU backend.
+    pub fn device_name(&self) -> Option<String> {
+        match &self.engine {
+            Engine::Cpu(_) => None,
+            #[cfg(feature = "wgpu")]
+            Engine::Wgpu(g) => Some(g.adapter_name().to_string()),
+        }
+    }
+
+    /// Bytes moved to and from the device and the seconds spent on it
+    /// since this rasterizer was made (zeros for the CPU backend).
+    pub fn transfers(&self) -> Transfers {
+        match &self.engine {
+            Engine::Cpu(_) => Transfers::default(),
+            #[cfg(feature = "wgpu")]
+            Engine::Wgpu(g) => g.transfers(),
         }
     }
 
@@ -143,6 +212,8 @@ impl Rasterizer {
         check_inputs(map, intr, pose_cw)?;
         match &mut self.engine {
             Engine::Cpu(sc) => forward::forward(sc, map, intr, pose_cw, request),
+            #[cfg(feature = "wgpu")]
+            Engine::Wgpu(g) => g.forward(map, intr, pose_cw, request),
         }
     }
 
@@ -195,9 +266,11 @@ impl Rasterizer {
         // the map's geometry, which the reduction checks as it goes (no
         // separate scan of the map).
         check_inputs(map, intr, pose_cw)?;
-        check_saved(map, intr, pose_cw, saved)?;
+        check_saved(self.backend(), map, intr, pose_cw, saved)?;
         match &mut self.engine {
             Engine::Cpu(sc) => backward::backward(sc, map, intr, pose_cw, saved, grads, want),
+            #[cfg(feature = "wgpu")]
+            Engine::Wgpu(g) => g.backward(map, intr, pose_cw, saved, grads, want),
         }
     }
 
@@ -207,17 +280,34 @@ impl Rasterizer {
     /// what does not fit is freed).
     pub fn recycle(&mut self, spare: impl Into<Spare>) {
         let spare = spare.into();
-        match &mut self.engine {
-            Engine::Cpu(sc) => {
-                for v in spare.floats {
-                    sc.floats.give(v);
-                }
-                if let Some(index) = spare.index {
-                    sc.index = index;
-                }
-            }
+        let sc = match &mut self.engine {
+            Engine::Cpu(sc) => sc,
+            #[cfg(feature = "wgpu")]
+            Engine::Wgpu(g) => g.scratch(),
+        };
+        for v in spare.floats {
+            sc.floats.give(v);
+        }
+        if let Some(index) = spare.index {
+            sc.index = index;
         }
     }
+}
+
+/// Host–device traffic of a GPU rasterizer, summed over its renders and
+/// backwards (see [`Rasterizer::transfers`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Transfers {
+    /// Bytes written to the device, and wall-clock seconds of those writes
+    /// (queued copies, timed until the device has them).
+    pub upload_bytes: u64,
+    pub upload_s: f64,
+    /// Bytes read back from the device, and seconds from the kernels'
+    /// submission to the data being on the host (kernel time included).
+    pub download_bytes: u64,
+    pub download_s: f64,
+    /// Kernel launches (forward and backward dispatch batches).
+    pub submits: u64,
 }
 
 /// Buffers handed back to a [`Rasterizer`] (see [`Rasterizer::recycle`]);
@@ -336,9 +426,24 @@ mod tests {
     fn backend_names_round_trip() {
         for b in Backend::ALL {
             assert_eq!(b.name().parse::<Backend>().unwrap(), b);
-            assert_eq!(Rasterizer::new(b).backend(), b);
         }
-        let e = "wgpu".parse::<Backend>().unwrap_err().to_string();
-        assert!(e.contains("render.backend") && e.contains("cpu"), "{e}");
+        assert_eq!(
+            Rasterizer::new(Backend::Cpu).unwrap().backend(),
+            Backend::Cpu
+        );
+        let e = "cuda".parse::<Backend>().unwrap_err().to_string();
+        assert!(
+            e.contains("render.backend") && e.contains("cpu") && e.contains("wgpu"),
+            "{e}"
+        );
+    }
+
+    /// Without the `wgpu` feature, asking for it is an error naming the
+    /// key and the feature (not a panic, not a CPU rasterizer).
+    #[test]
+    #[cfg(not(feature = "wgpu"))]
+    fn wgpu_without_feature_is_a_clear_error() {
+        let e = Rasterizer::new(Backend::Wgpu).unwrap_err().to_string();
+        assert!(e.contains("render.backend") && e.contains("feature"), "{e}");
     }
 }

@@ -31,6 +31,17 @@ pub struct SlamConfig {
     pub prune: PruneConfig,
     pub semantic: SemanticConfig,
     pub eval: EvalConfig,
+    pub render: RenderConfig,
+}
+
+/// The renderer every stage uses (docs/RENDERING.md).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RenderConfig {
+    /// `cpu` (the reference tile rasterizer, default) or `wgpu` (WGSL
+    /// kernels: needs a build with the `wgpu` feature and an adapter; a run
+    /// that asks for it and cannot have it fails, it never falls back).
+    pub backend: crate::render::Backend,
 }
 
 /// How Gaussians are created (docs/CONVENTIONS.md §2).
@@ -302,6 +313,7 @@ impl Default for SlamConfig {
             prune: PruneConfig::default(),
             semantic: SemanticConfig::default(),
             eval: EvalConfig::default(),
+            render: RenderConfig::default(),
         }
     }
 }

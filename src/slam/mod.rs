@@ -17,7 +17,7 @@ pub mod stages;
 pub mod system;
 pub mod tracker;
 
-pub use config::{Preset, SlamConfig, TrackOptimizer};
+pub use config::{Preset, RenderConfig, SlamConfig, TrackOptimizer};
 pub use system::{FrameResult, System, Timing};
 pub mod ablation;
 pub mod export;

@@ -101,6 +101,7 @@ impl System {
         intr.validate()?;
         let map = GaussianMap::new(cfg.map.scale_kind, num_classes);
         let rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let rasterizer = Rasterizer::new(cfg.render.backend)?;
         Ok(Self {
             cfg,
             intr,
@@ -111,8 +112,14 @@ impl System {
             scene_radius: 0.0,
             timing: Timing::default(),
             pending: None,
-            rasterizer: Rasterizer::default(),
+            rasterizer,
         })
+    }
+
+    /// The rasterizer every stage renders with (its backend, device and
+    /// host–device traffic).
+    pub fn rasterizer(&self) -> &Rasterizer {
+        &self.rasterizer
     }
 
     pub fn config(&self) -> &SlamConfig {

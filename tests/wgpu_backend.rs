@@ -1,0 +1,333 @@
+//! The `wgpu` backend against the CPU oracle (issue #18), on small scenes
+//! (64×48, a few hundred Gaussians: lavapipe runs the kernels on the CPU).
+//!
+//! Tolerances (docs/RENDERING.md, "The wgpu backend"): every image within
+//! 1e-4 of its value range (max abs), blend counts within 0.1 % (threshold
+//! flips of single pixels), every gradient group and the pose within a
+//! relative L2 error of 1e-3; repeated GPU runs bit-identical.
+//!
+//! There is no silent skip: without an adapter every test here fails
+//! (`cargo test --features wgpu` asks for the backend).
+#![cfg(feature = "wgpu")]
+
+mod raster_support;
+
+use glam::DVec3;
+use raster_support::{BOTH, RefMap, Upstream, grads_groups, random_scene, random_upstream};
+use vcs_slam::map::{GaussianMap, ScaleKind};
+use vcs_slam::render::{
+    Backend, Gradients, ImageGrads, Rasterizer, RenderOutput, RenderRequest, Saved,
+};
+use vcs_slam::{Image, Intrinsics, Pose};
+
+/// Relative tolerance on images (of each output's value range).
+const IMAGE_TOL: f64 = 1e-4;
+/// Relative L2 tolerance on each gradient group and the pose.
+const GRAD_TOL: f64 = 1e-3;
+
+fn gpu() -> Rasterizer {
+    match Rasterizer::new(Backend::Wgpu) {
+        Ok(r) => r,
+        Err(e) => panic!(
+            "the wgpu tests need an adapter (Mesa lavapipe: apt-get install \
+             mesa-vulkan-drivers): {e}"
+        ),
+    }
+}
+
+fn cam() -> Intrinsics {
+    Intrinsics::new(50.0, 52.0, 31.5, 23.5, 64, 48).unwrap()
+}
+
+type Run = (RenderOutput, Saved, Gradients);
+
+fn run(
+    rast: &mut Rasterizer,
+    m: &GaussianMap,
+    k: &Intrinsics,
+    pose: &Pose,
+    ig: &ImageGrads,
+) -> Run {
+    let (out, saved) = rast.render(m, k, pose, &RenderRequest::ALL).unwrap();
+    let g = rast.render_backward(m, k, pose, &saved, ig, BOTH).unwrap();
+    (out, saved, g)
+}
+
+fn images(o: &RenderOutput) -> [(&'static str, &Option<Image>); 5] {
+    [
+        ("colour", &o.color),
+        ("depth", &o.depth),
+        ("depth2", &o.depth2),
+        ("silhouette", &o.silhouette),
+        ("semantics", &o.semantics),
+    ]
+}
+
+/// Worst differences of one comparison: per image (max abs / range), per
+/// gradient group and pose (relative L2), blend counts.
+#[derive(Debug, Default)]
+struct Worst {
+    image: [f64; 5],
+    grad: [f64; 7],
+}
+
+fn rel_l2(a: &[f64], b: &[f64]) -> f64 {
+    let num: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+    let den: f64 = b.iter().map(|y| y * y).sum();
+    if den == 0.0 {
+        num.sqrt().abs()
+    } else {
+        (num / den).sqrt()
+    }
+}
+
+/// Compares a GPU run with the CPU run of the same inputs; panics past
+/// the tolerances, returns the worst differences.
+fn compare(name: &str, gpu: &Run, cpu: &Run) -> Worst {
+    let mut w = Worst::default();
+    for (i, ((what, a), (_, b))) in images(&gpu.0).into_iter().zip(images(&cpu.0)).enumerate() {
+        let (a, b) = (a.as_ref().unwrap(), b.as_ref().unwrap());
+        assert_eq!(
+            (a.width, a.height, a.channels),
+            (b.width, b.height, b.channels)
+        );
+        if b.data.is_empty() {
+            continue;
+        }
+        let (lo, hi) = b
+            .data
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(l, h), &v| (l.min(v), h.max(v)));
+        let range = f64::from(hi - lo).max(1.0);
+        let d = a
+            .data
+            .iter()
+            .zip(&b.data)
+            .map(|(x, y)| f64::from((x - y).abs()))
+            .fold(0.0, f64::max);
+        w.image[i] = d / range;
+        assert!(
+            d <= IMAGE_TOL * range,
+            "{name}: {what} differs by {d:e} (range {range})"
+        );
+    }
+    let (bg, bc) = (gpu.1.blends(), cpu.1.blends());
+    assert!(
+        bg.abs_diff(bc) as f64 <= 1e-3 * bc as f64,
+        "{name}: blends {bg} vs {bc}"
+    );
+    assert_eq!(gpu.1.instances(), cpu.1.instances());
+    let ga = grads_groups(gpu.2.params.as_ref().unwrap());
+    let gb = grads_groups(cpu.2.params.as_ref().unwrap());
+    for (j, (a, b)) in ga.iter().zip(&gb).enumerate() {
+        w.grad[j] = rel_l2(a, b);
+        assert!(
+            w.grad[j] <= GRAD_TOL,
+            "{name}: gradient group {j} relative L2 {:e}",
+            w.grad[j]
+        );
+    }
+    let (pa, pb) = (gpu.2.pose.unwrap(), cpu.2.pose.unwrap());
+    w.grad[6] = rel_l2(&pa, &pb);
+    assert!(
+        w.grad[6] <= GRAD_TOL,
+        "{name}: pose relative L2 {:e}",
+        w.grad[6]
+    );
+    eprintln!(
+        "{name}: blends gpu {bg} cpu {bc}; image max|Δ|/range {:?}; grad rel L2 {:?}",
+        w.image.map(|v| format!("{v:.1e}")),
+        w.grad.map(|v| format!("{v:.1e}"))
+    );
+    w
+}
+
+/// Gaussians the projection must cull or treat specially: behind the
+/// camera, in front of and right at the near plane, and off-screen in the
+/// guard band (projected, binned to no tile or a border tile).
+fn add_edge_cases(m: &mut GaussianMap, k: &Intrinsics, pose: &Pose) {
+    let wc = pose.inverse();
+    let d = m.scale_kind.dim();
+    let c = m.num_classes;
+    let sem: Vec<f32> = (0..c).map(|i| 0.3 * i as f32 - 1.0).collect();
+    let fx = f64::from(k.fx);
+    for (xc, ls) in [
+        (DVec3::new(0.0, 0.0, -1.0), -2.0),
+        (DVec3::new(0.01, 0.0, 0.005), -3.0),
+        (DVec3::new(0.0, 0.01, 0.0101), -5.0),
+        (DVec3::new(0.0, 0.0, 0.2), -4.0),
+        // Just outside the left and bottom image edges (guard band).
+        (DVec3::new(-40.0 / fx * 2.0, 0.0, 2.0), -2.5),
+        (DVec3::new(0.0, 30.0 / fx * 2.0, 2.0), -2.5),
+        (DVec3::new(50.0, 0.0, 2.0), -2.0),
+    ] {
+        let w = wc.transform_point(xc).as_vec3().to_array();
+        m.push(
+            w,
+            &[ls; 3][..d],
+            [1.0, 0.0, 0.0, 0.0],
+            1.0,
+            [0.5, 0.2, 0.9],
+            &sem,
+            0,
+        )
+        .unwrap();
+    }
+}
+
+/// A stack of opaque splats over the image centre: T falls below 1e-4 and
+/// the stop rule ends the pixels' lists (and the 0.99 clamp is hit).
+fn add_stack(m: &mut GaussianMap, pose: &Pose) {
+    let wc = pose.inverse();
+    let d = m.scale_kind.dim();
+    let c = m.num_classes;
+    for i in 0..12 {
+        let z = 1.0 + 0.05 * i as f64;
+        let w = wc
+            .transform_point(DVec3::new(0.01 * i as f64, -0.005 * i as f64, z))
+            .as_vec3()
+            .to_array();
+        let sem: Vec<f32> = (0..c).map(|j| ((i + j) % 3) as f32 - 1.0).collect();
+        let col = [0.1 * (i % 5) as f32, 0.5, 1.0 - 0.07 * i as f32];
+        m.push(w, &[-2.3; 3][..d], [1.0, 0.0, 0.0, 0.0], 7.0, col, &sem, 0)
+            .unwrap();
+    }
+}
+
+fn scene(kind: ScaleKind, c: usize, seed: u64, k: &Intrinsics, pose: &Pose) -> GaussianMap {
+    let mut m = random_scene(300, c, kind, k, pose, seed);
+    add_edge_cases(&mut m, k, pose);
+    add_stack(&mut m, pose);
+    m
+}
+
+/// Iso and aniso, C = 0 / 5 / 16, with the edge cases and a stop-rule
+/// stack: every output, blend count, gradient group and the pose against
+/// the CPU; then the same GPU rasterizer again, bit for bit.
+#[test]
+fn matches_cpu_and_repeats_bit_identically() {
+    let k = cam();
+    let pose = Pose::exp(&[0.05, -0.02, 0.03, 0.02, -0.04, 0.01]);
+    let mut g = gpu();
+    let mut cpu = Rasterizer::default();
+    let mut worst = Worst::default();
+    let mut seed = 10;
+    for kind in [ScaleKind::Isotropic, ScaleKind::Anisotropic] {
+        for c in [0, 5, 16] {
+            seed += 1;
+            let m = scene(kind, c, seed, &k, &pose);
+            let (_, ig) = random_upstream(&RefMap::from_map(&m), &k, Upstream::ALL, seed);
+            let a = run(&mut g, &m, &k, &pose, &ig);
+            let b = run(&mut cpu, &m, &k, &pose, &ig);
+            let name = format!("{kind:?} C={c}");
+            let w = compare(&name, &a, &b);
+            for i in 0..5 {
+                worst.image[i] = worst.image[i].max(w.image[i]);
+            }
+            for i in 0..7 {
+                worst.grad[i] = worst.grad[i].max(w.grad[i]);
+            }
+            // Stop rule reached somewhere: some pixel's T is at its floor.
+            assert!(
+                b.1.final_transmittance().iter().any(|&t| t < 1e-2),
+                "{name}"
+            );
+            // Repeated: the same bits.
+            let again = run(&mut g, &m, &k, &pose, &ig);
+            assert_same_bits(&name, &a, &again);
+        }
+    }
+    eprintln!(
+        "worst: image max|Δ|/range [colour, depth, depth2, silhouette, semantics] {:?}; \
+         grad rel L2 [means, log_scales, quats, opacity, colours, semantics, pose] {:?}",
+        worst.image.map(|v| format!("{v:.2e}")),
+        worst.grad.map(|v| format!("{v:.2e}"))
+    );
+}
+
+fn assert_same_bits(name: &str, a: &Run, b: &Run) {
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    for ((what, x), (_, y)) in images(&a.0).into_iter().zip(images(&b.0)) {
+        assert_eq!(
+            bits(&x.as_ref().unwrap().data),
+            bits(&y.as_ref().unwrap().data),
+            "{name}: {what} not bit-identical on repeat"
+        );
+    }
+    assert_eq!(a.1.blends(), b.1.blends());
+    let (ga, gb) = (a.2.params.as_ref().unwrap(), b.2.params.as_ref().unwrap());
+    for (x, y) in [
+        (&ga.means, &gb.means),
+        (&ga.log_scales, &gb.log_scales),
+        (&ga.quats, &gb.quats),
+        (&ga.opacity_logits, &gb.opacity_logits),
+        (&ga.colors, &gb.colors),
+        (&ga.semantics, &gb.semantics),
+    ] {
+        assert_eq!(
+            bits(x),
+            bits(y),
+            "{name}: gradients not bit-identical on repeat"
+        );
+    }
+    let pb = |p: [f64; 6]| p.map(f64::to_bits);
+    assert_eq!(
+        pb(a.2.pose.unwrap()),
+        pb(b.2.pose.unwrap()),
+        "{name}: pose gradient"
+    );
+}
+
+/// C = 101 semantic channels (more than any fixed per-thread array would
+/// hold), a partial upstream (semantics only) and a backward after another
+/// render replaced the device buffers.
+#[test]
+fn many_classes_partial_upstream_and_stale_device_buffers() {
+    let k = cam();
+    let pose = Pose::IDENTITY;
+    let m = scene(ScaleKind::Anisotropic, 101, 99, &k, &pose);
+    let other = scene(ScaleKind::Anisotropic, 101, 98, &k, &pose);
+    let up = Upstream {
+        color: false,
+        depth: false,
+        depth2: false,
+        silhouette: true,
+        semantics: true,
+    };
+    let (_, ig) = random_upstream(&RefMap::from_map(&m), &k, up, 5);
+    let mut g = gpu();
+    let mut cpu = Rasterizer::default();
+    let req = RenderRequest::ALL;
+    let (out, saved) = g.render(&m, &k, &pose, &req).unwrap();
+    // Another render in between: its buffers replace this one's.
+    let _ = g.render(&other, &k, &pose, &req).unwrap();
+    let gg = g.render_backward(&m, &k, &pose, &saved, &ig, BOTH).unwrap();
+    let b = run(&mut cpu, &m, &k, &pose, &ig);
+    compare("aniso C=101", &(out, saved, gg), &b);
+}
+
+/// A render from one backend is refused by the other's backward (with an
+/// error naming both), and an empty map renders zeros on the GPU.
+#[test]
+fn saved_state_is_tied_to_its_backend_and_empty_map_works() {
+    let k = cam();
+    let m = scene(ScaleKind::Isotropic, 2, 3, &k, &Pose::IDENTITY);
+    let mut g = gpu();
+    let mut cpu = Rasterizer::default();
+    let (_, ig) = random_upstream(&RefMap::from_map(&m), &k, Upstream::ALL, 1);
+    let (_, saved) = cpu
+        .render(&m, &k, &Pose::IDENTITY, &RenderRequest::ALL)
+        .unwrap();
+    let e = g
+        .render_backward(&m, &k, &Pose::IDENTITY, &saved, &ig, BOTH)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("cpu") && e.contains("wgpu"), "{e}");
+    let empty = GaussianMap::new(ScaleKind::Isotropic, 3);
+    let (out, s) = g
+        .render(&empty, &k, &Pose::IDENTITY, &RenderRequest::ALL)
+        .unwrap();
+    assert!(out.color.unwrap().data.iter().all(|&v| v == 0.0));
+    assert!(s.final_transmittance().iter().all(|&t| t == 1.0));
+    assert!(g.device_name().is_some());
+}
