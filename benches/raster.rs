@@ -5,13 +5,16 @@
 //!
 //! Run: `cargo bench --bench raster`. Before the criterion groups it prints,
 //! per configuration, blends per second and the per-stage time breakdown.
+//! With `--features wgpu` the same cases also run on the `wgpu` backend
+//! (group `raster_wgpu`, after its host–device traffic per iteration);
+//! `RASTER_BENCH_BACKEND=cpu|wgpu` picks one.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::time::Duration;
 use vcs_slam::img::Image;
 use vcs_slam::map::gaussians::SeedOptions;
 use vcs_slam::map::{GaussianMap, ScaleKind};
-use vcs_slam::render::{GradRequest, ImageGrads, Rasterizer, RenderOutput, RenderRequest};
+use vcs_slam::render::{Backend, GradRequest, ImageGrads, Rasterizer, RenderOutput, RenderRequest};
 use vcs_slam::{Intrinsics, Pose};
 
 /// Depth (along the optical axis) and colour of an analytic room seen from
@@ -284,17 +287,69 @@ fn breakdown(rast: &mut Rasterizer, cs: &[Case]) {
     }
 }
 
+/// `RASTER_BENCH_BACKEND=cpu|wgpu` runs one backend only (default: every
+/// backend this build has).
+fn wanted(b: Backend) -> bool {
+    std::env::var("RASTER_BENCH_BACKEND").map_or(true, |v| v == b.name())
+}
+
 fn bench(c: &mut Criterion) {
+    if !wanted(Backend::Cpu) {
+        return;
+    }
     let cs = cases();
     // One rasterizer, as a render loop holds, each iteration handing back
     // what it got (the steady state of a SLAM loop).
     let mut rast = Rasterizer::default();
     breakdown(&mut rast, &cs);
-    let mut g = c.benchmark_group("raster");
+    group(c, "raster", &mut rast, &cs);
+}
+
+/// The same cases on the `wgpu` backend (`--features wgpu`), and its
+/// host–device traffic per forward + backward.
+#[cfg(feature = "wgpu")]
+fn bench_wgpu(c: &mut Criterion) {
+    if !wanted(Backend::Wgpu) {
+        return;
+    }
+    let cs = cases();
+    let mut rast = Rasterizer::new(Backend::Wgpu).expect("the wgpu bench needs an adapter");
+    println!("wgpu device: {}", rast.device_name().unwrap_or_default());
+    for cs in &cs {
+        let before = rast.transfers();
+        let t = std::time::Instant::now();
+        let (out, saved) = rast
+            .render(&cs.map, &cs.k, &Pose::IDENTITY, &cs.req)
+            .unwrap();
+        let up = upstream(&out);
+        let g = rast
+            .render_backward(&cs.map, &cs.k, &Pose::IDENTITY, &saved, &up, PARAMS)
+            .unwrap();
+        let wall = t.elapsed().as_secs_f64();
+        let x = rast.transfers();
+        println!(
+            "{} (wgpu): fwd+bwd {:.1} ms; up {:.2} MB in {:.1} ms, down {:.2} MB in {:.1} ms \
+             (download time includes the kernels)",
+            cs.name,
+            wall * 1e3,
+            (x.upload_bytes - before.upload_bytes) as f64 / 1e6,
+            (x.upload_s - before.upload_s) * 1e3,
+            (x.download_bytes - before.download_bytes) as f64 / 1e6,
+            (x.download_s - before.download_s) * 1e3,
+        );
+        rast.recycle(saved);
+        rast.recycle(out);
+        rast.recycle(g);
+    }
+    group(c, "raster_wgpu", &mut rast, &cs);
+}
+
+fn group(c: &mut Criterion, name: &str, rast: &mut Rasterizer, cs: &[Case]) {
+    let mut g = c.benchmark_group(name);
     g.sample_size(10)
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(4));
-    for cs in &cs {
+    for cs in cs {
         g.bench_function(format!("forward/{}", cs.name), |b| {
             b.iter(|| {
                 let (out, saved) = rast
@@ -325,5 +380,8 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
+#[cfg(feature = "wgpu")]
+criterion_group!(benches, bench, bench_wgpu);
+#[cfg(not(feature = "wgpu"))]
 criterion_group!(benches, bench);
 criterion_main!(benches);

@@ -331,3 +331,63 @@ fn saved_state_is_tied_to_its_backend_and_empty_map_works() {
     assert!(s.final_transmittance().iter().all(|&t| t == 1.0));
     assert!(g.device_name().is_some());
 }
+
+#[path = "slam_common/mod.rs"]
+mod slam_common;
+
+/// A short SLAM run (seeding, tracking, densification, mapping with
+/// semantics, pruning) on the synthetic test sequence: the `wgpu` run's
+/// trajectory within 1 mm and 0.05° of the CPU run's at every frame (the
+/// gradients differ in the last bits only, and tracking's Adam steps
+/// amplify that little over 7 frames); map sizes equal.
+#[test]
+fn short_slam_run_matches_cpu() {
+    use slam_common::{CLASSES, frame, intrinsics, trajectory};
+    use vcs_slam::slam::{SlamConfig, System};
+    let intr = intrinsics(48, 36);
+    let run = |backend: &str| {
+        let cfg = SlamConfig::resolve(
+            None,
+            None,
+            &[
+                "tracking.iterations=8".into(),
+                "mapping.iterations=6".into(),
+                "mapping.every=3".into(),
+                "mapping.keyframe_every=2".into(),
+                "seed=7".into(),
+                format!("render.backend={backend}"),
+            ],
+        )
+        .unwrap();
+        assert_eq!(cfg.render.backend.name(), backend);
+        let mut sys = System::new(cfg, intr, CLASSES).unwrap();
+        for i in 0..7 {
+            sys.process(&frame(i, &intr, &trajectory(i))).unwrap();
+        }
+        let x = sys.rasterizer().transfers();
+        (sys.trajectory_cw().to_vec(), sys.map().len(), x)
+    };
+    let (tg, ng, x) = run("wgpu");
+    let (tc, nc, _) = run("cpu");
+    let (mut dt, mut dr) = (0.0f64, 0.0f64);
+    for (a, b) in tg.iter().zip(&tc) {
+        let (ca, cb) = (
+            a.inverse().transform_point(DVec3::ZERO),
+            b.inverse().transform_point(DVec3::ZERO),
+        );
+        dt = dt.max((ca - cb).length());
+        let (za, zb) = (
+            a.inverse().transform_point(DVec3::Z) - ca,
+            b.inverse().transform_point(DVec3::Z) - cb,
+        );
+        dr = dr.max(za.angle_between(zb).to_degrees());
+    }
+    eprintln!(
+        "SLAM 7 frames 48x36: max |Δcentre| {dt:.2e} m, max Δaxis {dr:.2e}°; maps {ng} / {nc}; \
+         transfers {x:?}"
+    );
+    assert_eq!(tg.len(), tc.len());
+    assert!(dt <= 1e-3 && dr <= 0.05, "{dt} m, {dr}°");
+    assert_eq!(ng, nc);
+    assert!(x.upload_bytes > 0 && x.download_bytes > 0);
+}

@@ -164,6 +164,7 @@ pub struct Saved {
     pub(crate) backend: Backend,
     /// The GPU backend's number for this render, so a backward right after
     /// it finds the render's buffers still on the device (0: none).
+    #[cfg_attr(not(feature = "wgpu"), allow(dead_code))]
     pub(crate) device_token: u64,
 }
 

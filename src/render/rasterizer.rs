@@ -280,16 +280,10 @@ impl Rasterizer {
     /// what does not fit is freed).
     pub fn recycle(&mut self, spare: impl Into<Spare>) {
         let spare = spare.into();
-        let sc = match &mut self.engine {
-            Engine::Cpu(sc) => sc,
+        match &mut self.engine {
+            Engine::Cpu(sc) => sc.take(spare),
             #[cfg(feature = "wgpu")]
-            Engine::Wgpu(g) => g.scratch(),
-        };
-        for v in spare.floats {
-            sc.floats.give(v);
-        }
-        if let Some(index) = spare.index {
-            sc.index = index;
+            Engine::Wgpu(g) => g.scratch().take(spare),
         }
     }
 }
@@ -401,6 +395,18 @@ pub(crate) struct Scratch {
     pub inst_grads: Vec<f32>,
     /// Depth rank per projected splat, of the last reduction.
     pub rank_of: Vec<u32>,
+}
+
+impl Scratch {
+    /// Keeps `spare`'s buffers for reuse (see [`Rasterizer::recycle`]).
+    fn take(&mut self, spare: Spare) {
+        for v in spare.floats {
+            self.floats.give(v);
+        }
+        if let Some(index) = spare.index {
+            self.index = index;
+        }
+    }
 }
 
 /// The index buffers of a [`Saved`], for the next render's culling, binning

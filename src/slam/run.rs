@@ -178,6 +178,20 @@ pub fn run(
         total_start.elapsed().as_secs_f64()
     ))?;
     logln(&timing.breakdown())?;
+    if let Some(dev) = sys.rasterizer().device_name() {
+        let x = sys.rasterizer().transfers();
+        let per = |v: f64| v / timing.frames.max(1) as f64;
+        logln(&format!(
+            "render backend {} on {dev}: per frame {:.2} MB up ({:.1} ms), {:.2} MB down \
+             ({:.1} ms incl. kernels), {:.0} kernel submits",
+            cfg.render.backend,
+            per(x.upload_bytes as f64) / 1e6,
+            per(x.upload_s) * 1e3,
+            per(x.download_bytes as f64) / 1e6,
+            per(x.download_s) * 1e3,
+            per(x.submits as f64)
+        ))?;
+    }
     if let Some(b) = crate::eval::timing::peak_rss_bytes() {
         logln(&format!("peak RSS {:.0} MB", b as f64 / 1e6))?;
     }

@@ -2,9 +2,9 @@
 // back to front from each pixel's final T and last contributor (the
 // forward's decisions recomputed with the same expressions). Per splat
 // instance, the per-pixel terms ∂L/∂(px, py, Qa, Qb, Qc, o) and ∂L/∂f are
-// summed over the tile's 256 pixels by a fixed binary tree in workgroup
-// memory and written to the instance's own record: no float atomics, so
-// the bits never depend on scheduling.
+// summed over the tile's 256 pixels in a fixed order in workgroup memory
+// (per row, then over the rows) and written to the instance's own record:
+// no float atomics, so the bits never depend on scheduling.
 
 struct Params {
     width: u32,
@@ -35,6 +35,7 @@ fn g_at(c: u32, pix: u32) -> f32 {
 
 // Eight sums at a time over the 256 pixels.
 var<workgroup> red: array<f32, 2048>;
+var<workgroup> rows: array<f32, 128>;
 var<workgroup> kmax_atomic: atomic<u32>;
 var<workgroup> kmax_plain: u32;
 
@@ -121,16 +122,25 @@ fn backward(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_inde
                 red[j * 256u + li] = v;
             }
             workgroupBarrier();
-            for (var s = 128u; s > 0u; s >>= 1u) {
-                if li < s {
-                    for (var j = 0u; j < 8u; j++) {
-                        red[j * 256u + li] = red[j * 256u + li] + red[j * 256u + li + s];
-                    }
+            // Sum j of tile row r (16 pixels, left to right) by invocation
+            // 16 j + r, then the 16 row sums (top to bottom): a fixed order,
+            // three barriers per eight sums.
+            if li < 128u {
+                let j = li / 16u;
+                let r = li % 16u;
+                var acc = 0.0;
+                for (var c = 0u; c < 16u; c++) {
+                    acc = acc + red[j * 256u + r * 16u + c];
                 }
-                workgroupBarrier();
+                rows[li] = acc;
             }
+            workgroupBarrier();
             if li < 8u && g0 + li < gstride {
-                inst_grads[base + g0 + li] = red[li * 256u];
+                var acc = 0.0;
+                for (var r = 0u; r < 16u; r++) {
+                    acc = acc + rows[li * 16u + r];
+                }
+                inst_grads[base + g0 + li] = acc;
             }
             workgroupBarrier();
         }

@@ -11,9 +11,9 @@
 //!   every output (colour, depth, depth², silhouette, C semantic channels),
 //!   final T, last contributor and blend counts;
 //! - device (`backward.wgsl`): back to front per tile, per-instance
-//!   gradients summed over the tile's pixels by a fixed binary tree in
-//!   workgroup memory and written to the instance's own slot (the CPU
-//!   kernel's layout);
+//!   gradients summed over the tile's pixels in a fixed order in workgroup
+//!   memory (rows, then the row sums) and written to the instance's own
+//!   slot (the CPU kernel's layout);
 //! - host: the fixed-order per-Gaussian reduction, projection backward and
 //!   f64 pose sum ([`super::reduce`]), as on the CPU.
 //!
@@ -186,8 +186,9 @@ impl Gpu {
                 format!("`wgpu`: adapter {name} rejected the kernels: {e}"),
             ));
         }
-        let max_binding =
-            u64::from(limits.max_storage_buffer_binding_size).min(limits.max_buffer_size);
+        let max_binding = limits
+            .max_storage_buffer_binding_size
+            .min(limits.max_buffer_size);
         Ok(Self {
             device,
             queue,
