@@ -1,7 +1,8 @@
 //! Rasterizer benchmarks (issue #2 item 9): forward and forward + backward
 //! (parameter gradients) on (a) 320×240 with ~50k and (b) 640×480 with ~200k
 //! isotropic Gaussians seeded, like SLAM does, from a synthetic room-like
-//! RGB-D frame, each with C = 0 and C = 16.
+//! RGB-D frame, each with C = 0 and C = 16 (and a small case, 80×60 with
+//! ~3k, that lavapipe runs in reasonable time).
 //!
 //! Run: `cargo bench --bench raster`. Before the criterion groups it prints,
 //! per configuration, blends per second and the per-stage time breakdown.
@@ -144,6 +145,8 @@ fn cases() -> Vec<Case> {
     let only = std::env::var("RASTER_BENCH_ONLY").unwrap_or_default();
     let mut v = Vec::new();
     for (tag, w, h, n) in [
+        // Small enough for lavapipe (the `wgpu` backend on the CPU).
+        ("s_80x60_3k", 80, 60, 3_000),
         ("a_320x240_50k", 320, 240, 50_000),
         ("b_640x480_200k", 640, 480, 200_000),
     ] {

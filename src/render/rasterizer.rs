@@ -60,14 +60,14 @@ impl std::str::FromStr for Backend {
         Backend::ALL
             .into_iter()
             .find(|b| b.name() == s)
-            .ok_or_else(|| {
-                let names: Vec<&str> = Backend::ALL.iter().map(|b| b.name()).collect();
-                Error::config(
-                    "render.backend",
-                    format!("unknown backend `{s}` (one of: {})", names.join(", ")),
-                )
-            })
+            .ok_or_else(|| Error::config("render.backend", unknown_backend(s)))
     }
+}
+
+/// The message for a backend name that is none of [`Backend::ALL`].
+fn unknown_backend(s: &str) -> String {
+    let names: Vec<&str> = Backend::ALL.iter().map(|b| b.name()).collect();
+    format!("unknown backend `{s}` (one of: {})", names.join(", "))
 }
 
 impl serde::Serialize for Backend {
@@ -78,8 +78,10 @@ impl serde::Serialize for Backend {
 
 impl<'de> serde::Deserialize<'de> for Backend {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        // (The config layer names the key.)
         let s = String::deserialize(d)?;
-        s.parse().map_err(serde::de::Error::custom)
+        s.parse()
+            .map_err(|_| serde::de::Error::custom(unknown_backend(&s)))
     }
 }
 
@@ -146,8 +148,8 @@ impl std::fmt::Debug for Rasterizer {
 impl Rasterizer {
     /// A rasterizer of the given backend, with no buffers yet. For
     /// [`Backend::Wgpu`] this opens the first adapter `wgpu` offers (high
-    /// performance preferred; `WGPU_BACKEND` / `WGPU_ADAPTER_NAME` pick
-    /// another) and compiles the kernels. Errors (never falls back to the
+    /// performance preferred; `WGPU_BACKEND=vulkan|metal|dx12` restricts the
+    /// APIs searched) and compiles the kernels. Errors (never falls back to the
     /// CPU) when this build has no `wgpu` feature, when no adapter is
     /// found, or when the device refuses the kernels.
     pub fn new(backend: Backend) -> Result<Self> {
