@@ -140,3 +140,27 @@ fn bad_frames() {
     assert_eq!(r.t, 0);
     assert!(r.added > 0);
 }
+
+/// `render.backend` is a config key like any other: an unknown name is an
+/// error naming the key once, and `wgpu` in a build without the feature is
+/// an error naming the feature when the system is made (not a CPU run).
+#[test]
+fn render_backend_errors() {
+    let e = err_of(SlamConfig::resolve(
+        None,
+        None,
+        &["render.backend=cuda".into()],
+    ));
+    assert!(
+        e.contains("render.backend") && e.contains("cpu, wgpu"),
+        "{e}"
+    );
+    assert_eq!(e.matches("render.backend").count(), 1, "{e}");
+    let cfg = SlamConfig::resolve(None, None, &["render.backend=wgpu".into()]).unwrap();
+    assert_eq!(cfg.render.backend, vcs_slam::render::Backend::Wgpu);
+    #[cfg(not(feature = "wgpu"))]
+    {
+        let e = err_of(System::new(cfg, intrinsics(16, 12), CLASSES).map(|_| ()));
+        assert!(e.contains("render.backend") && e.contains("feature"), "{e}");
+    }
+}
