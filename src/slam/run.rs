@@ -672,6 +672,21 @@ impl Driver {
                 p.skipped.iter().map(|s| s.frame).collect::<Vec<_>>()
             ));
         }
+        let rast = self.sys.rasterizer();
+        if let Some(dev) = rast.device_name() {
+            let x = rast.transfers();
+            let per = |v: f64| v / timing.frames.max(1) as f64;
+            lines.push(format!(
+                "render backend {} on {dev}: per frame {:.2} MB up ({:.1} ms), {:.2} MB down \
+                 ({:.1} ms incl. kernels), {:.0} kernel submits",
+                self.cfg.render.backend,
+                per(x.upload_bytes as f64) / 1e6,
+                per(x.upload_s) * 1e3,
+                per(x.download_bytes as f64) / 1e6,
+                per(x.download_s) * 1e3,
+                per(x.submits as f64)
+            ));
+        }
         if let Some(b) = crate::eval::timing::peak_rss_bytes() {
             lines.push(format!("peak RSS {:.0} MB", b as f64 / 1e6));
         }

@@ -151,6 +151,7 @@ impl System {
         intr.validate()?;
         let map = GaussianMap::new(cfg.map.scale_kind, num_classes);
         let rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let rasterizer = Rasterizer::new(cfg.render.backend)?;
         Ok(Self {
             cfg,
             intr,
@@ -161,9 +162,15 @@ impl System {
             scene_radius: 0.0,
             timing: Timing::default(),
             pending: None,
-            rasterizer: Rasterizer::default(),
+            rasterizer,
             limited_from: None,
         })
+    }
+
+    /// The rasterizer every stage renders with (its backend, device and
+    /// host–device traffic).
+    pub fn rasterizer(&self) -> &Rasterizer {
+        &self.rasterizer
     }
 
     /// A copy of the state carried between frames (see [`SystemState`]).

@@ -7,3 +7,4 @@ mod grad;
 mod invariants;
 mod ply_roundtrip;
 mod raster_support;
+mod wgpu_backend;
