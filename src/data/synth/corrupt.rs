@@ -196,14 +196,8 @@ pub fn blobs(
     let (w, h) = (labels.width, labels.height);
     let n = poisson(rng, mean);
     for _ in 0..n {
-        let cx = rng.random_range(0..w) as f32;
-        let cy = rng.random_range(0..h) as f32;
-        let r = rng.random_range(0.5 * radius..=radius);
-        let (p1, p2) = (
-            rng.random_range(0.0..std::f32::consts::TAU),
-            rng.random_range(0.0..std::f32::consts::TAU),
-        );
-        let under = clean.get(cx as usize, cy as usize);
+        let blob = Blob::draw(rng, w, h, radius);
+        let under = clean.get(blob.cx, blob.cy);
         let choices: Vec<u16> = classes
             .iter()
             .copied()
@@ -213,23 +207,55 @@ pub fn blobs(
             continue;
         }
         let cls = choices[rng.random_range(0..choices.len())];
-        let rmax = (1.4 * r).ceil() as i32;
-        for dy in -rmax..=rmax {
-            for dx in -rmax..=rmax {
-                let (x, y) = (cx as i32 + dx, cy as i32 + dy);
-                if x < 0 || y < 0 || x >= w as i32 || y >= h as i32 {
-                    continue;
-                }
-                let a = (dy as f32).atan2(dx as f32);
-                let edge = r * (1.0 + 0.25 * (3.0 * a + p1).sin() + 0.15 * (5.0 * a + p2).sin());
-                if ((dx * dx + dy * dy) as f32).sqrt() <= edge {
-                    let i = y as usize * w + x as usize;
-                    if labels.data[i] != 0 {
-                        labels.data[i] = cls;
-                    }
-                }
+        for i in blob.pixels(w, h) {
+            if labels.data[i] != 0 {
+                labels.data[i] = cls;
             }
         }
+    }
+}
+
+/// An irregular blob: centre pixel, radius in `[r/2, r]` and the phases of
+/// its two boundary harmonics (shared by the wrong-class blobs and the
+/// segmenter's label holes, so both have the same shape rule).
+pub(super) struct Blob {
+    pub cx: usize,
+    pub cy: usize,
+    r: f32,
+    p1: f32,
+    p2: f32,
+}
+
+impl Blob {
+    /// Draws a blob in a `w×h` image: five draws, always in this order.
+    pub fn draw(rng: &mut ChaCha8Rng, w: usize, h: usize, radius: f32) -> Self {
+        let cx = rng.random_range(0..w);
+        let cy = rng.random_range(0..h);
+        let r = rng.random_range(0.5 * radius..=radius);
+        let (p1, p2) = (
+            rng.random_range(0.0..std::f32::consts::TAU),
+            rng.random_range(0.0..std::f32::consts::TAU),
+        );
+        Blob { cx, cy, r, p1, p2 }
+    }
+
+    /// Row-major indices of the pixels inside the blob (clipped to the image):
+    /// distance from the centre ≤ `r·(1 + 0.25 sin(3a + p1) + 0.15 sin(5a + p2))`.
+    pub fn pixels(&self, w: usize, h: usize) -> impl Iterator<Item = usize> + '_ {
+        let rmax = (1.4 * self.r).ceil() as i32;
+        let (cx, cy) = (self.cx as i32, self.cy as i32);
+        (-rmax..=rmax).flat_map(move |dy| {
+            (-rmax..=rmax).filter_map(move |dx| {
+                let (x, y) = (cx + dx, cy + dy);
+                if x < 0 || y < 0 || x >= w as i32 || y >= h as i32 {
+                    return None;
+                }
+                let a = (dy as f32).atan2(dx as f32);
+                let edge = self.r
+                    * (1.0 + 0.25 * (3.0 * a + self.p1).sin() + 0.15 * (5.0 * a + self.p2).sin());
+                (((dx * dx + dy * dy) as f32).sqrt() <= edge).then_some(y as usize * w + x as usize)
+            })
+        })
     }
 }
 

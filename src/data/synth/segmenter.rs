@@ -297,26 +297,9 @@ pub fn holes(labels: &mut LabelMap, mean: f32, radius: f32, rng: &mut ChaCha8Rng
     let (w, h) = (labels.width, labels.height);
     let n = super::corrupt::poisson(rng, mean);
     for _ in 0..n {
-        let cx = rng.random_range(0..w) as i32;
-        let cy = rng.random_range(0..h) as i32;
-        let r = rng.random_range(0.5 * radius..=radius);
-        let (p1, p2) = (
-            rng.random_range(0.0..std::f32::consts::TAU),
-            rng.random_range(0.0..std::f32::consts::TAU),
-        );
-        let rmax = (1.4 * r).ceil() as i32;
-        for dy in -rmax..=rmax {
-            for dx in -rmax..=rmax {
-                let (x, y) = (cx + dx, cy + dy);
-                if x < 0 || y < 0 || x >= w as i32 || y >= h as i32 {
-                    continue;
-                }
-                let a = (dy as f32).atan2(dx as f32);
-                let edge = r * (1.0 + 0.25 * (3.0 * a + p1).sin() + 0.15 * (5.0 * a + p2).sin());
-                if ((dx * dx + dy * dy) as f32).sqrt() <= edge {
-                    labels.data[y as usize * w + x as usize] = 0;
-                }
-            }
+        let blob = super::corrupt::Blob::draw(rng, w, h, radius);
+        for i in blob.pixels(w, h) {
+            labels.data[i] = 0;
         }
     }
 }
