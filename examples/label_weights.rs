@@ -48,6 +48,27 @@ const NEAR_PX: usize = 3;
 const EDGE_JUMP_M: f32 = 0.05;
 
 /// Sensor pixels within [`NEAR_PX`] of a depth discontinuity.
+/// The semantic objective's diagnostic maps for one frame's render.
+fn loss_maps(
+    logits: &vcs_slam::Image,
+    depth: &vcs_slam::Image,
+    depth2: &vcs_slam::Image,
+    f: &Frame,
+    labels: &vcs_slam::img::LabelMap,
+    sc: &vcs_slam::loss::semantic::SemanticConfig,
+) -> anyhow::Result<vcs_slam::loss::semantic::SemanticMaps> {
+    let inputs = SemanticInputs {
+        logits,
+        depth,
+        depth2,
+        sensor_depth: &f.depth,
+        labels,
+    };
+    semantic_loss(&inputs, sc, true)?
+        .maps
+        .context("semantic_loss returned no maps")
+}
+
 fn near_depth_edge(depth: &vcs_slam::Image) -> Vec<bool> {
     let (w, h) = (depth.width, depth.height);
     let d = &depth.data;
@@ -268,19 +289,7 @@ fn run_family(cfg: &SlamConfig, ds: &dyn Dataset, frames: usize) -> anyhow::Resu
         ) else {
             bail!("the render lacks a channel (the map has C = 0?)");
         };
-        let maps = semantic_loss(
-            &SemanticInputs {
-                logits,
-                depth,
-                depth2,
-                sensor_depth: &f.depth,
-                labels,
-            },
-            sc,
-            true,
-        )?
-        .maps
-        .context("semantic_loss returned no maps")?;
+        let maps = loss_maps(logits, depth, depth2, &f, labels, sc)?;
         let near = near_depth_edge(&f.depth);
         for (p, &is_near) in near.iter().enumerate() {
             let (li, lc) = (labels.data[p], clean.data[p]);
@@ -357,23 +366,8 @@ fn single(args: &[String]) -> anyhow::Result<()> {
             n
         };
         let (depth_n, depth2_n) = (normalised(depth), normalised(depth2));
-        let rho_maps = |depth, depth2| -> anyhow::Result<_> {
-            semantic_loss(
-                &SemanticInputs {
-                    logits,
-                    depth,
-                    depth2,
-                    sensor_depth: &f.depth,
-                    labels,
-                },
-                sc,
-                true,
-            )?
-            .maps
-            .context("semantic_loss returned no maps")
-        };
-        let maps = rho_maps(depth, depth2)?;
-        let rho_norm = rho_maps(&depth_n, &depth2_n)?.rho;
+        let maps = loss_maps(logits, depth, depth2, &f, labels, sc)?;
+        let rho_norm = loss_maps(logits, &depth_n, &depth2_n, &f, labels, sc)?.rho;
         let pred = argmax_labels(logits, ArgmaxRule::Labelled)?;
         let near = near_depth_edge(&f.depth);
         let mut fr = Split::default();
