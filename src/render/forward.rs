@@ -32,42 +32,22 @@ pub(crate) fn forward(
     pose_cw: &Pose,
     request: &RenderRequest,
 ) -> Result<(RenderOutput, Saved)> {
-    let p = prepare(sc, map, intr, pose_cw, request)?;
+    let (mut saved, rec) = prepare(sc, map, intr, pose_cw, request)?.into_saved(intr, pose_cw, map);
     let t2 = Instant::now();
     let (w, h) = (intr.width, intr.height);
     let (out, final_t, last, blends, wins) = rasterize(
         &mut sc.floats,
-        &p.records,
-        &p.feats,
-        p.nfp,
-        &p.bins,
-        &p.layout,
+        &saved.records,
+        &saved.feats,
+        saved.nfp,
+        &saved.bins,
+        &saved.layout,
         w,
         h,
-        p.rec,
+        rec,
     );
-    let t3 = Instant::now();
-    let saved = Saved {
-        intr: Some(*intr),
-        pose: *pose_cw,
-        num_gaussians: map.len(),
-        layout: p.layout,
-        ids: p.ids,
-        bins: p.bins,
-        records: p.records,
-        feats: p.feats,
-        nfp: p.nfp,
-        final_t,
-        last,
-        blends,
-        wins,
-        timings: ForwardTimings {
-            project: p.project,
-            bin: p.bin,
-            raster: (t3 - t2).as_secs_f64(),
-        },
-        ..Default::default()
-    };
+    saved.timings.raster = t2.elapsed().as_secs_f64();
+    (saved.final_t, saved.last, saved.blends, saved.wins) = (final_t, last, blends, wins);
     Ok((out, saved))
 }
 
@@ -86,6 +66,38 @@ pub(crate) struct Prepared {
     /// Seconds of the projection and of the binning and packing.
     pub project: f64,
     pub bin: f64,
+}
+
+impl Prepared {
+    /// The saved state of a render of `map` from these splats, with the
+    /// projection and binning times; the backend adds what its compositing
+    /// produces (final T, last contributors, blends, raster time). Also
+    /// returns the index buffers to reuse.
+    pub fn into_saved(
+        self,
+        intr: &Intrinsics,
+        pose_cw: &Pose,
+        map: &GaussianMap,
+    ) -> (Saved, Recycled) {
+        let saved = Saved {
+            intr: Some(*intr),
+            pose: *pose_cw,
+            num_gaussians: map.len(),
+            layout: self.layout,
+            ids: self.ids,
+            bins: self.bins,
+            records: self.records,
+            feats: self.feats,
+            nfp: self.nfp,
+            timings: ForwardTimings {
+                project: self.project,
+                bin: self.bin,
+                raster: 0.0,
+            },
+            ..Default::default()
+        };
+        (saved, self.rec)
+    }
 }
 
 /// Projection, compaction, binning and packing of [`forward`] (see there),

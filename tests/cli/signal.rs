@@ -8,7 +8,7 @@ use crate::run_support;
 
 use run_support::*;
 use std::os::unix::process::ExitStatusExt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -32,14 +32,6 @@ speed = 0.01
 [render]
 supersample = 1
 "#;
-
-fn long_dataset(dir: &Path) -> PathBuf {
-    let scene = dir.join("scene.toml");
-    std::fs::write(&scene, SCENE).unwrap();
-    let data = dir.join("data");
-    vcs_slam::slam::generate::generate(&scene, &data).unwrap();
-    data
-}
 
 fn spawn(args: &[&str]) -> Child {
     Command::new(BIN)
@@ -80,7 +72,7 @@ fn metrics(run: &Path) -> serde_json::Value {
 #[test]
 fn sigint_keeps_partial_outputs_and_resume_matches_an_uninterrupted_run() {
     let dir = tmp("sigint");
-    let data = long_dataset(&dir);
+    let data = dataset_from(&dir, SCENE);
     let cfg = config_file(&dir, &data, "sig", &[]);
     let cfg = cfg.to_str().unwrap();
     let runs = dir.join("b");
@@ -136,7 +128,7 @@ fn sigint_keeps_partial_outputs_and_resume_matches_an_uninterrupted_run() {
 #[test]
 fn sigterm_stops_too_and_a_second_ctrl_c_exits_at_once() {
     let dir = tmp("sigterm");
-    let data = long_dataset(&dir);
+    let data = dataset_from(&dir, SCENE);
     // The report makes writing the outputs take long enough to send the
     // second signal while it runs.
     let cfg = config_file(&dir, &data, "term", &["eval.report=true"]);

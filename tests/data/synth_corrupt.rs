@@ -8,13 +8,19 @@ use vcs_slam::data::synth::corrupt::corrupt;
 use vcs_slam::data::synth::{Generator, SynthConfig};
 use vcs_slam::img::{Image, LabelMap};
 
-const W: usize = 80;
-const H: usize = 60;
+pub(crate) const W: usize = 80;
+pub(crate) const H: usize = 60;
 
 /// Background wall (label 1, depth 3 m) with a co-planar poster (label 7,
 /// x in 50..70, same depth) and a near box (label 8, depth 1 m, x in 10..30,
 /// y in 20..40).
 fn scene() -> (LabelMap, Image) {
+    scene_with_box(8)
+}
+
+/// [`scene`] with the near box labelled `box_label` (shared with the
+/// segmenter tests).
+pub(crate) fn scene_with_box(box_label: u16) -> (LabelMap, Image) {
     let mut l = LabelMap::zeros(W, H);
     let mut d = Image::filled(W, H, 1, 3.0);
     for y in 0..H {
@@ -25,7 +31,7 @@ fn scene() -> (LabelMap, Image) {
                 l.data[i] = 7;
             }
             if (10..30).contains(&x) && (20..40).contains(&y) {
-                l.data[i] = 8;
+                l.data[i] = box_label;
                 d.data[i] = 1.0;
             }
         }

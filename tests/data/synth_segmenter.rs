@@ -13,28 +13,12 @@ use vcs_slam::data::synth::sensor::faults;
 use vcs_slam::data::synth::{Generator, SynthConfig, WriteOptions, write_sequence};
 use vcs_slam::img::{Image, LabelMap};
 
-const W: usize = 80;
-const H: usize = 60;
+use crate::synth_corrupt::{H, W};
 
 /// Wall (1) with a chair (9, x 10..30, y 20..40, at 1 m) and a poster
 /// (7, x 50..70, y 10..50, co-planar with the wall at 3 m).
 fn scene() -> (LabelMap, Image) {
-    let mut l = LabelMap::zeros(W, H);
-    let mut d = Image::filled(W, H, 1, 3.0);
-    for y in 0..H {
-        for x in 0..W {
-            let i = y * W + x;
-            l.data[i] = 1;
-            if (50..70).contains(&x) && (10..50).contains(&y) {
-                l.data[i] = 7;
-            }
-            if (10..30).contains(&x) && (20..40).contains(&y) {
-                l.data[i] = 9;
-                d.data[i] = 1.0;
-            }
-        }
-    }
-    (l, d)
+    crate::synth_corrupt::scene_with_box(9)
 }
 
 /// Chebyshev distance from pixel `i` to the nearest `true` of `mask`.

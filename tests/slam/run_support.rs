@@ -34,11 +34,17 @@ pub fn tmp(name: &str) -> PathBuf {
 
 /// Generates the sequence into `dir/data` and returns its path.
 pub fn dataset(dir: &Path) -> PathBuf {
+    dataset_from(dir, SCENE)
+}
+
+/// Generates the sequence of the generator config `scene` (TOML text) into
+/// `dir/data` and returns its path.
+pub fn dataset_from(dir: &Path, scene: &str) -> PathBuf {
     std::fs::create_dir_all(dir).unwrap();
-    let scene = dir.join("scene.toml");
-    std::fs::write(&scene, SCENE).unwrap();
+    let cfg = dir.join("scene.toml");
+    std::fs::write(&cfg, scene).unwrap();
     let data = dir.join("data");
-    vcs_slam::slam::generate::generate(&scene, &data).unwrap();
+    vcs_slam::slam::generate::generate(&cfg, &data).unwrap();
     data
 }
 

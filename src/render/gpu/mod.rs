@@ -29,8 +29,8 @@ use super::layout::G_FEAT;
 use super::project::Cam;
 use super::rasterizer::{Recycled, Scratch, Transfers};
 use super::{
-    Backend, BackwardTimings, ForwardTimings, GradRequest, Gradients, ImageGrads, RenderOutput,
-    RenderRequest, Saved, map_error, reduce,
+    Backend, BackwardTimings, GradRequest, Gradients, ImageGrads, RenderOutput, RenderRequest,
+    Saved, map_error, reduce,
 };
 use crate::geom::{Intrinsics, Pose};
 use crate::img::Image;
@@ -384,28 +384,17 @@ impl Gpu {
         pose_cw: &Pose,
         request: &RenderRequest,
     ) -> Result<(RenderOutput, Saved)> {
-        let p = prepare(&mut self.cpu, map, intr, pose_cw, request)?;
+        let (mut saved, rec) =
+            prepare(&mut self.cpu, map, intr, pose_cw, request)?.into_saved(intr, pose_cw, map);
         let t2 = Instant::now();
         let (w, h) = (intr.width, intr.height);
         let hw = w * h;
         self.token += 1;
-        let mut saved = Saved {
-            intr: Some(*intr),
-            pose: *pose_cw,
-            num_gaussians: map.len(),
-            layout: p.layout,
-            ids: p.ids,
-            bins: p.bins,
-            records: p.records,
-            feats: p.feats,
-            nfp: p.nfp,
-            backend: Backend::Wgpu,
-            device_token: self.token,
-            ..Default::default()
-        };
+        saved.backend = Backend::Wgpu;
+        saved.device_token = self.token;
         // The previous frame's last-contributor map is reused below; its
         // window lists are a CPU-backend thing, kept for a later reuse.
-        let Recycled { mut last, wins, .. } = p.rec;
+        let Recycled { mut last, wins, .. } = rec;
         self.cpu.index.wins = wins;
         let staged = Self::staged(&saved)?;
         let nout = staged.nout;
@@ -481,11 +470,7 @@ impl Gpu {
         saved.final_t = final_t;
         saved.last = last;
         saved.blends = u[hw..2 * hw].iter().map(|&b| u64::from(b)).sum();
-        saved.timings = ForwardTimings {
-            project: p.project,
-            bin: p.bin,
-            raster: t2.elapsed().as_secs_f64(),
-        };
+        saved.timings.raster = t2.elapsed().as_secs_f64();
         Ok((out, saved))
     }
 
