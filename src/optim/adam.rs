@@ -81,7 +81,16 @@ impl Adam {
                 ),
             ));
         }
-        if let Some(i) = grads.iter().position(|g| !g.is_finite()) {
+        // A parallel scan first (a serial one over a mapping step's ~10M
+        // gradients cost about as much as the update); the index only when
+        // something is bad.
+        let bad = grads
+            .par_chunks(CHUNK)
+            .any(|c| c.iter().any(|g| !g.is_finite()));
+        if let Some(i) = bad
+            .then(|| grads.iter().position(|g| !g.is_finite()))
+            .flatten()
+        {
             return Err(Error::invalid(
                 "gradient",
                 format!("group `{what}`: non-finite value {} at index {i}", grads[i]),
