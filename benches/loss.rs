@@ -1,6 +1,6 @@
 //! The full mapping loss and its image gradients (docs/CONVENTIONS.md §4):
 //! `mean|D_obs − D| + 0.8·mean|I − I_obs| + 0.2·(1 − SSIM) + L_sem` with
-//! every VCS module on, at 320×240 and 640×480, C = 16 and C = 101.
+//! every VCS module on, at 320×240 and 640×480, C = 16, 27 (the SLAM loop's) and 101.
 //! Run: `cargo bench --bench loss`.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
@@ -98,7 +98,7 @@ fn bench(c: &mut Criterion) {
         .measurement_time(Duration::from_secs(3));
     let cfg = SemanticConfig::default();
     for (w, h) in [(320, 240), (640, 480)] {
-        for classes in [16, 101] {
+        for classes in [16, 27, 101] {
             let f = frame(w, h, classes);
             g.bench_with_input(
                 BenchmarkId::from_parameter(format!("{w}x{h}_C{classes}")),
