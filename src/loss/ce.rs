@@ -1,5 +1,6 @@
 //! Per-pixel softmax cross entropy on planar logits, its weighted mean and
-//! gradient, and the softmax backward used when SCEA reads probabilities.
+//! gradient, and the row pass that finishes that gradient together with the
+//! softmax backward of the SCEA term.
 //!
 //! Logits are planar (`C` planes), so the kernels work one image row at a
 //! time over all channels: each channel's row is a contiguous run of `w`
@@ -49,70 +50,82 @@ pub(crate) fn rows_by_channel(data: &mut [f32], w: usize, h: usize) -> Vec<Vec<&
     rows
 }
 
-/// Output of [`fidelity`].
-pub(crate) struct Fidelity {
+/// Where [`fidelity`] writes. Every slice is overwritten in full (callers
+/// may pass stale buffers); `ce` is `w·h`, `grad` and `probs` `C·w·h`.
+pub(crate) struct FidelityOut<'a> {
     /// `CE_p` per pixel (0 where unlabelled).
-    pub ce: Vec<f32>,
-    /// `Σ_p w_p·CE_p` over labelled pixels (f64, rows in order).
-    pub sum_wce: f64,
-    /// `softmax(logits)` when asked for.
-    pub probs: Option<Image>,
+    pub ce: &'a mut [f32],
+    /// Without `defer`: `grad_scale·∂/∂logits [(1/n_lab) Σ_p w_p CE_p]`.
+    /// With `defer`: `exp(s − max)` per channel, for [`finish_grad_row`].
+    pub grad: Option<&'a mut [f32]>,
+    /// `softmax(logits)`; needs `grad` (the exponentials live there).
+    pub probs: Option<&'a mut [f32]>,
+    /// Per-pixel `(Σ⁻¹·coef, coef)` with `coef = w_p/n_lab` (0 unlabelled):
+    /// the gradient is finished later, fused with the edge term's backward.
+    pub defer: Option<(&'a mut [f32], &'a mut [f32])>,
+    /// Factor on the finished gradient (the caller's loss weight).
+    pub grad_scale: f32,
 }
 
 /// Cross entropy of `softmax(logits)` against `labels` per labelled pixel
 /// (label 0 = unlabelled is excluded; labels must be < C, checked by the
-/// caller). With `weight = None` every `w_p = 1` (bit-identical to weights
-/// of exactly 1). When `grad` is given it receives
-/// `∂/∂logits [(1/n_lab) Σ_p w_p CE_p] = (w_p/n_lab)(softmax − onehot)`,
-/// and 0 at unlabelled pixels (or everywhere if `n_lab == 0`).
+/// caller), written into `out`; returns `Σ_p w_p·CE_p` (f64, rows in
+/// order). With `weight = None` every `w_p = 1` (bit-identical to weights
+/// of exactly 1). The gradient is `(w_p/n_lab)(softmax − onehot)`, 0 at
+/// unlabelled pixels (or everywhere if `n_lab == 0`). One row task walks
+/// the row's C channel runs while they are in cache.
 pub(crate) fn fidelity(
     logits: &Image,
     labels: &LabelMap,
     weight: Option<&[f32]>,
     n_lab: usize,
-    grad: Option<&mut Image>,
-    want_probs: bool,
-) -> Fidelity {
+    out: FidelityOut,
+) -> f64 {
     let (w, h, c, n) = (
         logits.width,
         logits.height,
         logits.channels,
         logits.plane_len(),
     );
-    let mut ce = vec![0.0f32; n];
-    let mut probs = want_probs.then(|| Image::zeros(w, h, c));
+    let FidelityOut {
+        ce,
+        grad,
+        probs,
+        defer,
+        grad_scale,
+    } = out;
     if n == 0 || c == 0 {
-        return Fidelity {
-            ce,
-            sum_wce: 0.0,
-            probs,
-        };
+        ce.fill(0.0);
+        return 0.0;
     }
+    assert!(
+        probs.is_none() || grad.is_some(),
+        "probs need the grad rows"
+    );
     let inv_n = if n_lab == 0 {
         0.0
     } else {
         (1.0 / n_lab as f64) as f32
     };
-    let mut grad_rows: Vec<Option<Vec<&mut [f32]>>> = match grad {
-        Some(g) => rows_by_channel(&mut g.data, w, h)
-            .into_iter()
-            .map(Some)
-            .collect(),
-        None => (0..h).map(|_| None).collect(),
-    };
-    let mut prob_rows: Vec<Option<Vec<&mut [f32]>>> = match probs.as_mut() {
-        Some(p) => rows_by_channel(&mut p.data, w, h)
-            .into_iter()
-            .map(Some)
-            .collect(),
+    fn opt_rows(d: Option<&mut [f32]>, w: usize, h: usize) -> Vec<Option<Vec<&mut [f32]>>> {
+        match d {
+            Some(d) => rows_by_channel(d, w, h).into_iter().map(Some).collect(),
+            None => (0..h).map(|_| None).collect(),
+        }
+    }
+    let mut grad_rows = opt_rows(grad, w, h);
+    let mut prob_rows = opt_rows(probs, w, h);
+    let mut defer_rows: Vec<Option<(&mut [f32], &mut [f32])>> = match defer {
+        Some((sc, cf)) => sc.chunks_mut(w).zip(cf.chunks_mut(w)).map(Some).collect(),
         None => (0..h).map(|_| None).collect(),
     };
     let row_sums: Vec<f64> = ce
         .par_chunks_mut(w)
         .zip(grad_rows.par_iter_mut())
         .zip(prob_rows.par_iter_mut())
+        .zip(defer_rows.par_iter_mut())
         .enumerate()
-        .map(|(y, ((ce_row, g_row), p_row))| {
+        .map(|(y, (((ce_row, g_row), p_row), d_row))| {
             let lab = &labels.data[y * w..(y + 1) * w];
             let srow = |k: usize| &logits.data[k * n + y * w..k * n + (y + 1) * w];
             let mut mx = vec![f32::NEG_INFINITY; w];
@@ -144,6 +157,7 @@ pub(crate) fn fidelity(
             let mut acc = 0.0f64;
             for x in 0..w {
                 let l = lab[x] as usize;
+                ce_row[x] = 0.0;
                 if l != 0 {
                     let v = mx[x] + sum[x].ln() - logits.data[l * n + y * w + x];
                     ce_row[x] = v;
@@ -160,64 +174,90 @@ pub(crate) fn fidelity(
                 }
                 let inv_sum: Vec<f32> = sum.iter().map(|s| 1.0 / s).collect();
                 let scale: Vec<f32> = inv_sum.iter().zip(&coef).map(|(a, b)| a * b).collect();
-                for k in 0..c {
-                    let gk = &mut g[k];
-                    if let Some(p) = p_row.as_mut() {
-                        for ((pv, &gv), &is) in p[k].iter_mut().zip(gk.iter()).zip(&inv_sum) {
+                if let Some(p) = p_row.as_mut() {
+                    for (pk, gk) in p.iter_mut().zip(g.iter()) {
+                        for ((pv, &gv), &is) in pk.iter_mut().zip(gk.iter()).zip(&inv_sum) {
                             *pv = gv * is;
                         }
                     }
-                    for (gv, &sc) in gk.iter_mut().zip(&scale) {
-                        *gv *= sc;
-                    }
                 }
-                for x in 0..w {
-                    let l = lab[x] as usize;
-                    if l != 0 {
-                        g[l][x] -= coef[x];
+                match d_row.as_mut() {
+                    Some((sc, cf)) => {
+                        sc.copy_from_slice(&scale);
+                        cf.copy_from_slice(&coef);
                     }
-                }
-            } else if let Some(p) = p_row.as_mut() {
-                for (k, pk) in p.iter_mut().enumerate() {
-                    let it = pk.iter_mut().zip(srow(k)).zip(&mx).zip(&sum);
-                    for (((pv, &sv), &m), &su) in it {
-                        *pv = exp_nonpos(sv - m) / su;
-                    }
+                    None => finish_grad_row(g, lab, &scale, &coef, None, grad_scale),
                 }
             }
             acc
         })
         .collect();
-    Fidelity {
-        ce,
-        sum_wce: row_sums.iter().sum(),
-        probs,
-    }
+    row_sums.iter().sum()
 }
 
-/// Adds the softmax backward of `grad_probs` (= `∂L/∂P`) into `grad`
-/// (= `∂L/∂logits`): `g_k += P_k (gP_k − Σ_j P_j gP_j)`.
-pub(crate) fn softmax_backward_add(probs: &Image, grad_probs: &Image, grad: &mut Image) {
-    let (w, h, c, n) = (probs.width, probs.height, probs.channels, probs.plane_len());
-    let mut rows = rows_by_channel(&mut grad.data, w, h);
-    rows.par_iter_mut().enumerate().for_each(|(y, g)| {
-        fn row(img: &Image, k: usize, n: usize, o: usize, w: usize) -> &[f32] {
-            &img.data[k * n + o..k * n + o + w]
+/// Upstream gradient `q = ∂L_edge/∂source` of one row (C runs of `w`) and
+/// how it reaches the logits.
+pub(crate) enum EdgeUpstream<'a> {
+    /// The source was `P = softmax(logits)` (the row's C runs of `P`):
+    /// `g_k += P_k (q_k − Σ_j P_j q_j)`.
+    Probs(&'a [&'a [f32]], &'a [Vec<f32>]),
+    /// The source was the logits: `g_k += q_k`.
+    Logits(&'a [Vec<f32>]),
+}
+
+/// Finishes one row of the logit gradient from the exponentials `e_k` that
+/// [`fidelity`] left in `g`: `g_k = ((e_k·scale − [k = label]·coef) + edge
+/// backward)·grad_scale`, the operations (and their order) of the separate
+/// passes it replaces, so the bits are unchanged.
+pub(crate) fn finish_grad_row(
+    g: &mut [&mut [f32]],
+    lab: &[u16],
+    scale: &[f32],
+    coef: &[f32],
+    edge: Option<EdgeUpstream>,
+    grad_scale: f32,
+) {
+    for gk in g.iter_mut() {
+        for (gv, &sc) in gk.iter_mut().zip(scale) {
+            *gv *= sc;
         }
-        let row = |img, k| row(img, k, n, y * w, w);
-        let mut dot = vec![0.0f32; w];
-        for k in 0..c {
-            for ((d, &p), &q) in dot.iter_mut().zip(row(probs, k)).zip(row(grad_probs, k)) {
-                *d += p * q;
+    }
+    for x in 0..lab.len() {
+        let l = lab[x] as usize;
+        if l != 0 {
+            g[l][x] -= coef[x];
+        }
+    }
+    match edge {
+        Some(EdgeUpstream::Probs(p, q)) => {
+            let mut dot = vec![0.0f32; lab.len()];
+            for (pk, qk) in p.iter().zip(q) {
+                for ((d, &pv), &qv) in dot.iter_mut().zip(pk.iter()).zip(qk) {
+                    *d += pv * qv;
+                }
+            }
+            for ((gk, pk), qk) in g.iter_mut().zip(p).zip(q) {
+                for (((gv, &pv), &qv), &d) in gk.iter_mut().zip(pk.iter()).zip(qk).zip(&dot) {
+                    *gv += pv * (qv - d);
+                }
             }
         }
-        for (k, gk) in g.iter_mut().enumerate() {
-            let (pk, qk) = (row(probs, k), row(grad_probs, k));
-            for (((gv, &p), &q), &d) in gk.iter_mut().zip(pk).zip(qk).zip(&dot) {
-                *gv += p * (q - d);
+        Some(EdgeUpstream::Logits(q)) => {
+            for (gk, qk) in g.iter_mut().zip(q) {
+                for (gv, &qv) in gk.iter_mut().zip(qk) {
+                    *gv += qv;
+                }
             }
         }
-    });
+        None => {}
+    }
+    if grad_scale != 1.0 {
+        for gk in g.iter_mut() {
+            for gv in gk.iter_mut() {
+                *gv *= grad_scale;
+            }
+        }
+    }
 }
 
 #[cfg(test)]

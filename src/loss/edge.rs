@@ -19,16 +19,22 @@ use rayon::prelude::*;
 
 /// Sobel responses `(Gx, Gy)` of a `w×h` plane, replicate padding.
 pub fn sobel(src: &[f32], w: usize, h: usize) -> (Vec<f32>, Vec<f32>) {
-    let mut gx = vec![0.0f32; w * h];
-    let mut gy = vec![0.0f32; w * h];
+    let (mut gx, mut gy) = (Vec::new(), Vec::new());
+    sobel_into(src, w, h, &mut gx, &mut gy);
+    (gx, gy)
+}
+
+/// [`sobel`] into caller-owned buffers (resized to `w·h`, overwritten).
+pub fn sobel_into(src: &[f32], w: usize, h: usize, gx: &mut Vec<f32>, gy: &mut Vec<f32>) {
+    gx.resize(w * h, 0.0);
+    gy.resize(w * h, 0.0);
     if w == 0 || h == 0 {
-        return (gx, gy);
+        return;
     }
     gx.par_chunks_mut(w)
         .zip(gy.par_chunks_mut(w))
         .enumerate()
         .for_each(|(y, (rx, ry))| sobel_row(src, w, h, y, rx, ry));
-    (gx, gy)
 }
 
 /// Sobel responses of row `y` of `src` into `rx`, `ry` (length `w`).
@@ -72,13 +78,25 @@ pub fn sobel_adjoint_scatter(
     out: &mut [f32],
 ) {
     for (p, gx, gy) in points {
-        let (x, y) = (p % w, p / w);
-        let xs = [x.saturating_sub(1), x, (x + 1).min(w - 1)];
-        let ys = [y.saturating_sub(1), y, (y + 1).min(h - 1)];
-        for (j, &yy) in ys.iter().enumerate() {
-            for (i, &xx) in xs.iter().enumerate() {
-                out[yy * w + xx] += KX[j][i] * gx + KY[j][i] * gy;
-            }
+        scatter_taps(p, gx, gy, w, h, 0, out);
+    }
+}
+
+/// The taps of one point of [`sobel_adjoint_scatter`] that land in the rows
+/// `out` holds, which start at row `y0` (taps elsewhere are skipped; the
+/// kept ones are added in the same order as for a full image).
+#[inline]
+fn scatter_taps(p: usize, gx: f32, gy: f32, w: usize, h: usize, y0: usize, out: &mut [f32]) {
+    let (x, y) = (p % w, p / w);
+    let xs = [x.saturating_sub(1), x, (x + 1).min(w - 1)];
+    let ys = [y.saturating_sub(1), y, (y + 1).min(h - 1)];
+    let rows = out.len() / w;
+    for (j, &yy) in ys.iter().enumerate() {
+        if yy < y0 || yy >= y0 + rows {
+            continue;
+        }
+        for (i, &xx) in xs.iter().enumerate() {
+            out[(yy - y0) * w + xx] += KX[j][i] * gx + KY[j][i] * gy;
         }
     }
 }
@@ -112,7 +130,7 @@ pub fn magnitude(gx: f32, gy: f32, eps: f32) -> f32 {
 }
 
 /// Result of [`channel_max_edges`]; every field is a `w×h` plane.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct ChannelMaxEdges {
     /// `E_S(p) = max_c E(I_c)(p)`; 0 for an image with no channels.
     pub magnitude: Vec<f32>,
@@ -128,15 +146,25 @@ pub struct ChannelMaxEdges {
 /// Channels are scanned in index order and only a strictly larger value
 /// replaces the best, so ties go to the lowest channel index.
 pub fn channel_max_edges(img: &Image, eps: f32) -> ChannelMaxEdges {
+    let mut out = ChannelMaxEdges::default();
+    channel_max_edges_into(img, eps, &mut out);
+    out
+}
+
+/// [`channel_max_edges`] into a caller-owned result (planes resized to
+/// `w·h` and overwritten), so repeated calls reuse its buffers.
+pub fn channel_max_edges_into(img: &Image, eps: f32, out: &mut ChannelMaxEdges) {
     let (w, h, n) = (img.width, img.height, img.plane_len());
-    let mut out = ChannelMaxEdges {
-        magnitude: vec![0.0; n],
-        channel: vec![0; n],
-        gx: vec![0.0; n],
-        gy: vec![0.0; n],
-    };
+    out.magnitude.resize(n, 0.0);
+    out.channel.resize(n, 0);
+    out.gx.resize(n, 0.0);
+    out.gy.resize(n, 0.0);
     if n == 0 || img.channels == 0 {
-        return out;
+        out.magnitude.fill(0.0);
+        out.channel.fill(0);
+        out.gx.fill(0.0);
+        out.gy.fill(0.0);
+        return;
     }
     out.magnitude
         .par_chunks_mut(w)
@@ -169,22 +197,30 @@ pub fn channel_max_edges(img: &Image, eps: f32) -> ChannelMaxEdges {
                 rm[x] = rm[x].sqrt();
             }
         });
-    out
 }
 
 /// Normaliser floor of `Ê_D = E_D / (max E_D + 1e-8)` (paper's ε).
 pub const EDGE_NORM_EPS: f32 = 1e-8;
 
-/// Output of [`edge_term`].
+/// Work planes of [`edge_term`], reused across calls; after a call they
+/// hold that call's `E_S` (with arg-max channel and responses), `Ê_D` and
+/// hinge `max(0, τ_d − Ê_D)`.
+#[derive(Default)]
+pub(crate) struct EdgeScratch {
+    pub sem: ChannelMaxEdges,
+    pub ehat: Vec<f32>,
+    hinge: Vec<f32>,
+    dgx: Vec<f32>,
+    dgy: Vec<f32>,
+    ed: Vec<f32>,
+}
+
+/// Output of [`edge_term`] (the planes stay in its [`EdgeScratch`]).
 pub(crate) struct EdgeTerm {
     /// `L_edge = (1/N) Σ_p E_S(p)·max(0, τ_d − Ê_D(p))` over all `N` pixels.
     pub value: f64,
-    /// `E_S` per pixel.
-    pub es: Vec<f32>,
-    /// `Ê_D` per pixel.
-    pub ehat: Vec<f32>,
-    /// `scale·∂L_edge/∂source` (C planes), when gradients were asked for.
-    pub grad_source: Option<Image>,
+    /// `scale/N`, the factor of [`EdgeScratch::source_grad_row`].
+    pub coef: f32,
     /// `scale·∂L_edge/∂D` through `Ê_D`, when asked for (otherwise `Ê_D` is
     /// a constant: stop-gradient).
     pub grad_depth: Option<Vec<f32>>,
@@ -194,23 +230,27 @@ pub(crate) struct EdgeTerm {
 /// rendered `depth` (1 plane, m). `eps` is the ε of the Sobel magnitude.
 /// Subgradients: the max over channels goes to the arg-max channel, the max
 /// over pixels in `Ê_D` to the first arg-max pixel, the hinge is 0 at
-/// `τ_d = Ê_D`.
+/// `τ_d = Ê_D`. The source gradient is formed row by row afterwards by
+/// [`EdgeScratch::source_grad_row`].
 pub(crate) fn edge_term(
     source: &Image,
     depth: &Image,
     tau: f32,
     eps: f32,
     scale: f32,
-    want_grad: bool,
     depth_grad: bool,
+    sc: &mut EdgeScratch,
 ) -> EdgeTerm {
     let (w, h, n) = (depth.width, depth.height, depth.plane_len());
-    let (dgx, dgy) = sobel(&depth.data, w, h);
-    let ed: Vec<f32> = dgx
-        .iter()
-        .zip(&dgy)
-        .map(|(&a, &b)| magnitude(a, b, eps))
-        .collect();
+    sobel_into(&depth.data, w, h, &mut sc.dgx, &mut sc.dgy);
+    sc.ed.clear();
+    sc.ed.extend(
+        sc.dgx
+            .iter()
+            .zip(&sc.dgy)
+            .map(|(&a, &b)| magnitude(a, b, eps)),
+    );
+    let ed = &sc.ed;
     // First pixel holding the maximum (strict comparison, row-major order).
     let (mut arg, mut emax) = (0usize, 0.0f32);
     for (p, &e) in ed.iter().enumerate() {
@@ -219,9 +259,12 @@ pub(crate) fn edge_term(
         }
     }
     let den = emax + EDGE_NORM_EPS;
-    let ehat: Vec<f32> = ed.iter().map(|&e| e / den).collect();
-    let hinge: Vec<f32> = ehat.iter().map(|&e| (tau - e).max(0.0)).collect();
-    let sem = channel_max_edges(source, eps);
+    sc.ehat.clear();
+    sc.ehat.extend(ed.iter().map(|&e| e / den));
+    sc.hinge.clear();
+    sc.hinge.extend(sc.ehat.iter().map(|&e| (tau - e).max(0.0)));
+    channel_max_edges_into(source, eps, &mut sc.sem);
+    let (sem, hinge, ehat) = (&sc.sem, &sc.hinge, &sc.ehat);
     let row_sums: Vec<f64> = (0..h)
         .into_par_iter()
         .map(|y| {
@@ -240,27 +283,8 @@ pub(crate) fn edge_term(
     } else {
         (scale as f64 / n as f64) as f32
     };
-    let grad_source = want_grad.then(|| {
-        let mut g = Image::zeros(w, h, source.channels);
-        if n == 0 {
-            return g;
-        }
-        // Pixels whose arg-max channel receives a gradient, bucketed by
-        // channel in pixel order (each channel's scatter is then sequential).
-        let mut buckets: Vec<Vec<(usize, f32, f32)>> = vec![Vec::new(); source.channels];
-        for p in (0..n).filter(|_| source.channels > 0) {
-            if hinge[p] > 0.0 {
-                let k = coef * hinge[p] / sem.magnitude[p];
-                buckets[sem.channel[p] as usize].push((p, k * sem.gx[p], k * sem.gy[p]));
-            }
-        }
-        g.data
-            .par_chunks_mut(n)
-            .zip(buckets.into_par_iter())
-            .for_each(|(plane, pts)| sobel_adjoint_scatter(pts, w, h, plane));
-        g
-    });
-    let grad_depth = (want_grad && depth_grad && n > 0).then(|| {
+    let grad_depth = (depth_grad && n > 0).then(|| {
+        let (dgx, dgy) = (&sc.dgx, &sc.dgy);
         // ∂/∂Ê_D(p) = −coef·E_S(p) where the hinge is open.
         let g_hat: Vec<f32> = (0..n)
             .map(|p| {
@@ -275,7 +299,7 @@ pub(crate) fn edge_term(
         let mut g_e: Vec<f32> = g_hat.iter().map(|&g| g / den).collect();
         let through_max: f64 = g_hat
             .iter()
-            .zip(&ed)
+            .zip(ed)
             .map(|(&g, &e)| g as f64 * e as f64)
             .sum::<f64>()
             / (den as f64 * den as f64);
@@ -286,10 +310,29 @@ pub(crate) fn edge_term(
     });
     EdgeTerm {
         value,
-        es: sem.magnitude,
-        ehat,
-        grad_source,
+        coef,
         grad_depth,
+    }
+}
+
+impl EdgeScratch {
+    /// Row `y` of `coef·∂L_edge/∂source` (C planes of a `w×h` source), added
+    /// into `out` (C runs of `w`, zeroed by the caller). Only a pixel's
+    /// arg-max channel gets a gradient, so the row gathers from the open-hinge
+    /// pixels of rows `y−1..=y+1`, in pixel order, the taps that land on it:
+    /// the same additions in the same order as scattering the whole image.
+    pub fn source_grad_row(&self, coef: f32, w: usize, h: usize, y: usize, out: &mut [Vec<f32>]) {
+        if out.is_empty() {
+            return;
+        }
+        let sem = &self.sem;
+        for p in y.saturating_sub(1) * w..(y + 1).min(h - 1) * w + w {
+            if self.hinge[p] > 0.0 {
+                let k = coef * self.hinge[p] / sem.magnitude[p];
+                let row = &mut out[sem.channel[p] as usize];
+                scatter_taps(p, k * sem.gx[p], k * sem.gy[p], w, h, y, row);
+            }
+        }
     }
 }
 

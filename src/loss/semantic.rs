@@ -8,11 +8,12 @@
 //! The per-pixel reliability `ρ = M_vis·C` lives in [`super::reliability`],
 //! the edge term in [`super::edge`], the cross entropy in the private `ce` module.
 
-use super::ce::{fidelity, softmax_backward_add};
-use super::edge::edge_term;
+use super::ce::{EdgeUpstream, FidelityOut, fidelity, finish_grad_row, rows_by_channel};
+use super::edge::{EdgeScratch, edge_term};
 use super::reliability::reliability;
 use crate::img::{Image, LabelMap};
 use crate::{Error, Result};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use super::reliability::depth_confidence;
@@ -252,11 +253,19 @@ pub fn mean_cross_entropy(logits: &Image, labels: &LabelMap) -> Result<f64> {
         sensor_depth: &zeros,
         labels,
     })?;
-    let f = fidelity(logits, labels, None, n_lab, None, false);
+    let mut ce = vec![0.0f32; logits.plane_len()];
+    let out = FidelityOut {
+        ce: &mut ce,
+        grad: None,
+        probs: None,
+        defer: None,
+        grad_scale: 1.0,
+    };
+    let sum_wce = fidelity(logits, labels, None, n_lab, out);
     Ok(if n_lab == 0 {
         0.0
     } else {
-        f.sum_wce / n_lab as f64
+        sum_wce / n_lab as f64
     })
 }
 
@@ -269,11 +278,55 @@ fn plane(w: usize, h: usize, data: Vec<f32>) -> Image {
     }
 }
 
+/// Work planes of [`semantic_loss_with`], owned by the caller and reused
+/// across calls, so a call neither allocates nor page-faults fresh
+/// `C`-plane images. Hand the returned `grad_logits` back with
+/// [`SemanticScratch::reclaim`] once done with it.
+#[derive(Default)]
+pub struct SemanticScratch {
+    grad: Vec<f32>,
+    probs: Vec<f32>,
+    ce: Vec<f32>,
+    weight: Vec<f32>,
+    scale: Vec<f32>,
+    coef: Vec<f32>,
+    edge: EdgeScratch,
+}
+
+impl SemanticScratch {
+    /// Takes back a `grad_logits` image for the next call to write into.
+    pub fn reclaim(&mut self, grad_logits: Image) {
+        if grad_logits.data.capacity() >= self.grad.capacity() {
+            self.grad = grad_logits.data;
+        }
+    }
+}
+
+/// `v` with length `len`; old contents are stale (callers overwrite all).
+fn sized(v: &mut Vec<f32>, len: usize) -> &mut [f32] {
+    v.resize(len, 0.0);
+    v
+}
+
 /// `L_sem = L_fid + λ_edge L_edge` and its image gradients.
 pub fn semantic_loss(
     inputs: &SemanticInputs,
     cfg: &SemanticConfig,
     want_maps: bool,
+) -> Result<SemanticLoss> {
+    semantic_loss_with(inputs, cfg, want_maps, 1.0, &mut SemanticScratch::default())
+}
+
+/// [`semantic_loss`] with caller-owned work planes; `grad_logits` holds
+/// `grad_scale·∂L_sem/∂logits` (the caller's weight on `L_sem`, applied in
+/// the pass that forms the gradient; bit-identical to scaling afterwards).
+/// The depth gradients are not scaled.
+pub fn semantic_loss_with(
+    inputs: &SemanticInputs,
+    cfg: &SemanticConfig,
+    want_maps: bool,
+    grad_scale: f32,
+    scratch: &mut SemanticScratch,
 ) -> Result<SemanticLoss> {
     cfg.validate()?;
     let n_lab = validate_inputs(inputs)?;
@@ -293,27 +346,28 @@ pub fn semantic_loss(
         cfg,
         rho_path,
     );
+    let sc = scratch;
     // 1 − β(1 − ρ): exactly 1 where ρ = 1 or β = 0.
-    let weight: Vec<f32> = rel
-        .rho
-        .iter()
-        .map(|&r| 1.0 - cfg.beta * (1.0 - r))
-        .collect();
+    sc.weight.clear();
+    sc.weight
+        .extend(rel.rho.iter().map(|&r| 1.0 - cfg.beta * (1.0 - r)));
     let edges_needed = cfg.scea || want_maps;
     let need_probs = edges_needed && cfg.edge_source == EdgeSource::Probabilities;
-    let mut grad_logits = Image::zeros(w, h, c);
-    let fid = fidelity(
-        logits,
-        inputs.labels,
-        Some(&weight),
-        n_lab,
-        Some(&mut grad_logits),
-        need_probs,
-    );
+    // With SCEA on, the logit gradient is finished in one row pass together
+    // with the edge term's backward (below).
+    let defer = cfg.scea && c > 0 && n > 0;
+    let out = FidelityOut {
+        ce: sized(&mut sc.ce, n),
+        grad: Some(sized(&mut sc.grad, c * n)),
+        probs: need_probs.then(|| sized(&mut sc.probs, c * n)),
+        defer: defer.then(|| (sized(&mut sc.scale, n), sized(&mut sc.coef, n))),
+        grad_scale,
+    };
+    let sum_wce = fidelity(logits, inputs.labels, Some(&sc.weight), n_lab, out);
     let fidelity_value = if n_lab == 0 {
         0.0
     } else {
-        fid.sum_wce / n_lab as f64
+        sum_wce / n_lab as f64
     };
 
     let mut grad_depth = (rho_path || edge_depth_path).then(|| vec![0.0f32; n]);
@@ -322,51 +376,76 @@ pub fn semantic_loss(
         // ∂L_fid/∂ρ_p = β·CE_p/N_lab (CE_p = 0 at unlabelled pixels).
         let k = (cfg.beta as f64 / n_lab as f64) as f32;
         if let Some(gd) = grad_depth.as_mut() {
-            for ((g, &ce), &dr) in gd.iter_mut().zip(&fid.ce).zip(&rel.drho_dd) {
+            for ((g, &ce), &dr) in gd.iter_mut().zip(&sc.ce).zip(&rel.drho_dd) {
                 *g += k * ce * dr;
             }
         }
         if let Some(gd2) = grad_depth2.as_mut() {
-            for ((g, &ce), &dr) in gd2.iter_mut().zip(&fid.ce).zip(&rel.drho_dd2) {
+            for ((g, &ce), &dr) in gd2.iter_mut().zip(&sc.ce).zip(&rel.drho_dd2) {
                 *g += k * ce * dr;
             }
         }
     }
 
-    let (mut edge_value, mut es, mut ehat) = (0.0, Vec::new(), Vec::new());
+    let mut edge_value = 0.0;
     if edges_needed {
-        let source = match (&fid.probs, cfg.edge_source) {
-            (Some(p), EdgeSource::Probabilities) => p,
-            _ => logits,
-        };
+        let probs_img = need_probs.then(|| Image {
+            width: w,
+            height: h,
+            channels: c,
+            data: std::mem::take(&mut sc.probs),
+        });
+        let source = probs_img.as_ref().unwrap_or(logits);
         let et = edge_term(
             source,
             inputs.depth,
             cfg.tau_d,
             cfg.edge_eps,
             cfg.lambda_edge,
-            cfg.scea,
             edge_depth_path,
+            &mut sc.edge,
         );
         if cfg.scea {
             edge_value = et.value;
-            if let Some(gs) = &et.grad_source {
-                match &fid.probs {
-                    Some(p) if cfg.edge_source == EdgeSource::Probabilities => {
-                        softmax_backward_add(p, gs, &mut grad_logits)
-                    }
-                    _ => grad_logits
-                        .data
-                        .iter_mut()
-                        .zip(&gs.data)
-                        .for_each(|(a, b)| *a += b),
-                }
+            if defer {
+                let (edge, labels) = (&sc.edge, inputs.labels);
+                let (scale, coef) = (&sc.scale, &sc.coef);
+                rows_by_channel(&mut sc.grad, w, h)
+                    .into_par_iter()
+                    .enumerate()
+                    .for_each_init(
+                        || vec![vec![0.0f32; w]; c],
+                        |q, (y, mut g)| {
+                            q.iter_mut().for_each(|r| r.fill(0.0));
+                            edge.source_grad_row(et.coef, w, h, y, q);
+                            let row = y * w..(y + 1) * w;
+                            let p_rows: Vec<&[f32]>;
+                            let upstream = if need_probs {
+                                p_rows = (0..c)
+                                    .map(|k| &source.data[k * n + row.start..k * n + row.end])
+                                    .collect();
+                                EdgeUpstream::Probs(&p_rows, q)
+                            } else {
+                                EdgeUpstream::Logits(q)
+                            };
+                            finish_grad_row(
+                                &mut g,
+                                &labels.data[row.clone()],
+                                &scale[row.clone()],
+                                &coef[row],
+                                Some(upstream),
+                                grad_scale,
+                            );
+                        },
+                    );
             }
             if let (Some(gd), Some(ge)) = (grad_depth.as_mut(), &et.grad_depth) {
                 gd.iter_mut().zip(ge).for_each(|(a, b)| *a += b);
             }
         }
-        (es, ehat) = (et.es, et.ehat);
+        if let Some(p) = probs_img {
+            sc.probs = p.data;
+        }
     }
     let value = if cfg.scea {
         fidelity_value + cfg.lambda_edge as f64 * edge_value
@@ -377,15 +456,20 @@ pub fn semantic_loss(
         m_vis: plane(w, h, rel.m_vis),
         confidence: plane(w, h, rel.conf),
         rho: plane(w, h, rel.rho),
-        edge_sem: plane(w, h, es),
-        edge_depth_norm: plane(w, h, ehat),
-        ce: plane(w, h, fid.ce),
+        edge_sem: plane(w, h, sc.edge.sem.magnitude.clone()),
+        edge_depth_norm: plane(w, h, sc.edge.ehat.clone()),
+        ce: plane(w, h, sc.ce.clone()),
     });
     Ok(SemanticLoss {
         value,
         fidelity: fidelity_value,
         edge: edge_value,
-        grad_logits,
+        grad_logits: Image {
+            width: w,
+            height: h,
+            channels: c,
+            data: std::mem::take(&mut sc.grad),
+        },
         grad_depth: grad_depth.map(|d| plane(w, h, d)),
         grad_depth2: grad_depth2.map(|d| plane(w, h, d)),
         maps,
