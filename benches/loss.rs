@@ -10,8 +10,10 @@ use std::hint::black_box;
 use std::time::Duration;
 use vcs_slam::Image;
 use vcs_slam::img::LabelMap;
-use vcs_slam::loss::photometric::{Reduction, l1, ssim};
-use vcs_slam::loss::semantic::{SemanticConfig, SemanticInputs, semantic_loss};
+use vcs_slam::loss::photometric::{Reduction, SsimScratch, l1_into, ssim_with};
+use vcs_slam::loss::semantic::{
+    SemanticConfig, SemanticInputs, SemanticScratch, semantic_loss_with,
+};
 
 struct Frame {
     colour: Image,
@@ -69,13 +71,29 @@ fn frame(w: usize, h: usize, c: usize) -> Frame {
     }
 }
 
+/// Buffers kept across iterations, as the mapper keeps them.
+struct Scratch {
+    gd: Image,
+    gc: Image,
+    gs: Image,
+    ssim: SsimScratch,
+    sem: SemanticScratch,
+}
+
 /// Value of the mapping loss (λ_D = 1, λ_C = 1 here: the weights do not
 /// change the cost) with all gradient images computed.
-fn mapping_loss(f: &Frame, cfg: &SemanticConfig) -> f64 {
-    let (ld, gd) = l1(&f.depth, &f.depth_obs, Some(&f.valid), Reduction::Mean).unwrap();
-    let (lc, gc) = l1(&f.colour, &f.colour_obs, None, Reduction::Mean).unwrap();
-    let (s, gs) = ssim(&f.colour, &f.colour_obs).unwrap();
-    let sem = semantic_loss(
+fn mapping_loss(f: &Frame, cfg: &SemanticConfig, sc: &mut Scratch) -> f64 {
+    let ld = l1_into(
+        &f.depth,
+        &f.depth_obs,
+        Some(&f.valid),
+        Reduction::Mean,
+        &mut sc.gd,
+    )
+    .unwrap();
+    let lc = l1_into(&f.colour, &f.colour_obs, None, Reduction::Mean, &mut sc.gc).unwrap();
+    let s = ssim_with(&f.colour, &f.colour_obs, &mut sc.ssim, &mut sc.gs).unwrap();
+    let sem = semantic_loss_with(
         &SemanticInputs {
             logits: &f.logits,
             depth: &f.depth,
@@ -85,9 +103,12 @@ fn mapping_loss(f: &Frame, cfg: &SemanticConfig) -> f64 {
         },
         cfg,
         false,
+        1.0,
+        &mut sc.sem,
     )
     .unwrap();
-    black_box((&gd, &gc, &gs, &sem.grad_logits));
+    black_box((&sc.gd, &sc.gc, &sc.gs, &sem.grad_logits));
+    sc.sem.reclaim(sem.grad_logits);
     ld + 0.8 * lc + 0.2 * (1.0 - s) + sem.value
 }
 
@@ -97,20 +118,29 @@ fn bench(c: &mut Criterion) {
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(3));
     let cfg = SemanticConfig::default();
+    let mut sc = Scratch {
+        gd: Image::zeros(0, 0, 0),
+        gc: Image::zeros(0, 0, 0),
+        gs: Image::zeros(0, 0, 0),
+        ssim: SsimScratch::default(),
+        sem: SemanticScratch::default(),
+    };
     for (w, h) in [(320, 240), (640, 480)] {
         for classes in [16, 27, 101] {
             let f = frame(w, h, classes);
             g.bench_with_input(
                 BenchmarkId::from_parameter(format!("{w}x{h}_C{classes}")),
                 &f,
-                |b, f| b.iter(|| mapping_loss(f, &cfg)),
+                |b, f| b.iter(|| mapping_loss(f, &cfg, &mut sc)),
             );
         }
         let f = frame(w, h, 1);
         g.bench_with_input(
             BenchmarkId::from_parameter(format!("{w}x{h}_ssim_only")),
             &f,
-            |b, f| b.iter(|| ssim(&f.colour, &f.colour_obs).unwrap()),
+            |b, f| {
+                b.iter(|| ssim_with(&f.colour, &f.colour_obs, &mut sc.ssim, &mut sc.gs).unwrap())
+            },
         );
     }
     g.finish();

@@ -48,6 +48,21 @@ pub fn l1(
     mask: Option<&[bool]>,
     reduction: Reduction,
 ) -> Result<(f64, Image)> {
+    let mut grad = Image::zeros(0, 0, 0);
+    let value = l1_into(pred, target, mask, reduction, &mut grad)?;
+    Ok((value, grad))
+}
+
+/// [`l1`] writing the gradient into `grad`, a caller-owned image that is
+/// reshaped to `pred`'s shape and overwritten (no fresh allocation when
+/// its buffer is large enough).
+pub fn l1_into(
+    pred: &Image,
+    target: &Image,
+    mask: Option<&[bool]>,
+    reduction: Reduction,
+    grad: &mut Image,
+) -> Result<f64> {
     check_pair(pred, target)?;
     let (w, h, n) = (pred.width, pred.height, pred.plane_len());
     if let Some(m) = mask
@@ -67,9 +82,9 @@ pub fn l1(
         Reduction::Mean if count == 0 => 0.0,
         Reduction::Mean => (1.0 / denom) as f32,
     };
-    let mut grad = Image::zeros(w, h, pred.channels);
+    reshape(grad, pred);
     if n == 0 || pred.channels == 0 {
-        return Ok((0.0, grad));
+        return Ok(0.0);
     }
     // One task per (channel, row); chunk i is channel i / h, row i % h.
     let row_sums: Vec<f64> = grad
@@ -83,6 +98,7 @@ pub fn l1(
             let mut s = 0.0f64;
             for x in 0..w {
                 if mrow.is_some_and(|m| !m[x]) {
+                    g[x] = 0.0;
                     continue;
                 }
                 let d = p[x] - t[x];
@@ -104,7 +120,14 @@ pub fn l1(
         Reduction::Mean if count == 0 => 0.0,
         Reduction::Mean => sum / denom,
     };
-    Ok((value, grad))
+    Ok(value)
+}
+
+/// Gives `img` the shape of `like`, keeping its buffer (contents stale:
+/// callers overwrite every value).
+fn reshape(img: &mut Image, like: &Image) {
+    (img.width, img.height, img.channels) = (like.width, like.height, like.channels);
+    img.data.resize(like.data.len(), 0.0);
 }
 
 /// The normalised 1D SSIM window: `g[i] ∝ exp(-(i-5)²/(2·1.5²))`, `Σ g = 1`
@@ -190,6 +213,26 @@ fn blur_into(
 /// `∂ssim/∂x = (G*a + 2x·(G*b) + y·(G*c)) / (pixels·channels)`.
 /// The mapping loss uses `1 - ssim`, i.e. the negated gradient.
 pub fn ssim(pred: &Image, target: &Image) -> Result<(f64, Image)> {
+    let mut grad = Image::zeros(0, 0, 0);
+    let value = ssim_with(pred, target, &mut SsimScratch::default(), &mut grad)?;
+    Ok((value, grad))
+}
+
+/// Work planes of [`ssim_with`], owned by the caller and reused across
+/// calls (a call then allocates and page-faults nothing).
+#[derive(Default)]
+pub struct SsimScratch {
+    bufs: Vec<Vec<f32>>,
+}
+
+/// [`ssim`] with caller-owned work planes; the gradient goes into `grad`,
+/// reshaped to `pred`'s shape and overwritten.
+pub fn ssim_with(
+    pred: &Image,
+    target: &Image,
+    scratch: &mut SsimScratch,
+    grad: &mut Image,
+) -> Result<f64> {
     check_pair(pred, target)?;
     let (w, h, n) = (pred.width, pred.height, pred.plane_len());
     if n == 0 || pred.channels == 0 {
@@ -203,12 +246,15 @@ pub fn ssim(pred: &Image, target: &Image) -> Result<(f64, Image)> {
     }
     let g = ssim_window();
     let scale = (1.0 / (n * pred.channels) as f64) as f32;
-    let mut grad = Image::zeros(w, h, pred.channels);
+    reshape(grad, pred);
     let mut total = 0.0f64;
-    // Work planes, allocated once for all channels.
-    let mut bufs: Vec<Vec<f32>> = (0..12).map(|_| vec![0.0f32; n]).collect();
+    // Work planes, shared by all channels; every one is overwritten before
+    // it is read.
+    let bufs = &mut scratch.bufs;
+    bufs.resize_with(12, Vec::new);
+    bufs.iter_mut().for_each(|b| b.resize(n, 0.0));
     let [tmp, xx, yy, xy, mx, my, exx, eyy, exy, da, db, dc] = &mut bufs[..] else {
-        unreachable!("12 buffers allocated above")
+        unreachable!("12 buffers sized above")
     };
     for c in 0..pred.channels {
         let (x, y) = (pred.plane(c), target.plane(c));
@@ -271,5 +317,5 @@ pub fn ssim(pred: &Image, target: &Image) -> Result<(f64, Image)> {
                 }
             });
     }
-    Ok((total / (n * pred.channels) as f64, grad))
+    Ok(total / (n * pred.channels) as f64)
 }

@@ -11,8 +11,8 @@ use super::stages::MapTimes;
 use crate::eval::timing::Timer;
 use crate::geom::Intrinsics;
 use crate::img::Image;
-use crate::loss::photometric::{Reduction, l1, ssim};
-use crate::loss::semantic::{SemanticConfig, SemanticInputs, semantic_loss};
+use crate::loss::photometric::{Reduction, SsimScratch, l1_into, ssim_with};
+use crate::loss::semantic::{SemanticConfig, SemanticInputs, SemanticScratch, semantic_loss_with};
 use crate::map::GaussianMap;
 use crate::optim::{AdamSettings, MapAdam, MapLearningRates};
 use crate::render::{GradRequest, ImageGrads, Rasterizer, RenderRequest, visible_in_any};
@@ -72,8 +72,46 @@ fn scaled(img: Image, a: f32) -> Image {
     img
 }
 
+/// Work planes and gradient images of [`mapping_loss`], reused across the
+/// iterations of a round so that each loss evaluation allocates (and
+/// page-faults) no full-size images.
+pub struct MappingScratch {
+    semantic: SemanticScratch,
+    ssim: SsimScratch,
+    ssim_grad: Image,
+    valid: Vec<bool>,
+    color: Option<Image>,
+    depth: Option<Image>,
+}
+
+impl Default for MappingScratch {
+    fn default() -> Self {
+        Self {
+            semantic: SemanticScratch::default(),
+            ssim: SsimScratch::default(),
+            ssim_grad: Image::zeros(0, 0, 0),
+            valid: Vec::new(),
+            color: None,
+            depth: None,
+        }
+    }
+}
+
+impl MappingScratch {
+    /// Takes back the colour, depth and semantic gradient images of `grads`
+    /// (once the backward has read them) for the next [`mapping_loss`].
+    pub fn reclaim(&mut self, grads: &mut ImageGrads) {
+        self.color = grads.color.take();
+        self.depth = grads.depth.take();
+        if let Some(s) = grads.semantics.take() {
+            self.semantic.reclaim(s);
+        }
+    }
+}
+
 /// The mapping loss of `map` on keyframe `kf` and its image gradients.
-/// Returns the saved forward state for the backward.
+/// Returns the saved forward state for the backward. Hand the gradients
+/// back to `scratch` ([`MappingScratch::reclaim`]) after the backward.
 pub fn mapping_loss(
     rast: &mut Rasterizer,
     map: &GaussianMap,
@@ -81,6 +119,7 @@ pub fn mapping_loss(
     kf: &Keyframe,
     mcfg: &MappingConfig,
     scfg: &SemanticConfig,
+    scratch: &mut MappingScratch,
 ) -> Result<(MappingTerms, ImageGrads, crate::render::Saved)> {
     let labels = kf
         .labels
@@ -97,14 +136,24 @@ pub fn mapping_loss(
     let missing = || Error::internal("mapping render lacks a requested output");
     let rc = out.color.as_ref().ok_or_else(missing)?;
     let rd = out.depth.as_ref().ok_or_else(missing)?;
-    let valid: Vec<bool> = kf.depth.data.iter().map(|&d| d > 0.0).collect();
-    let (ld, gd) = l1(rd, &kf.depth, Some(&valid), Reduction::Mean)?;
-    let (lc, gc) = l1(rc, &kf.color, None, Reduction::Mean)?;
-    let (ss, gss) = ssim(rc, &kf.color)?;
+    let sc = scratch;
+    sc.valid.clear();
+    sc.valid.extend(kf.depth.data.iter().map(|&d| d > 0.0));
+    let empty = || Image::zeros(0, 0, 0);
+    let mut gd = sc.depth.take().unwrap_or_else(empty);
+    let ld = l1_into(rd, &kf.depth, Some(&sc.valid), Reduction::Mean, &mut gd)?;
+    let mut g_color = sc.color.take().unwrap_or_else(empty);
+    let lc = l1_into(rc, &kf.color, None, Reduction::Mean, &mut g_color)?;
+    let ss = ssim_with(rc, &kf.color, &mut sc.ssim, &mut sc.ssim_grad)?;
     let w = mcfg.ssim_weight;
     let (ldw, lcw) = (mcfg.lambda_depth as f32, mcfg.lambda_color as f32);
-    let mut g_color = scaled(gc, lcw * (1.0 - w as f32));
-    axpy(&mut g_color, -lcw * w as f32, &gss);
+    // (1 − w)·∂L1 − w·∂SSIM, in one pass (same products and sum as scaling
+    // and then adding).
+    let (a, b) = (lcw * (1.0 - w as f32), -lcw * w as f32);
+    for (g, &s) in g_color.data.iter_mut().zip(&sc.ssim_grad.data) {
+        *g *= a;
+        *g += b * s;
+    }
     let mut g_depth = scaled(gd, ldw);
     let mut terms = MappingTerms {
         depth: ld,
@@ -126,9 +175,9 @@ pub fn mapping_loss(
             sensor_depth: &kf.depth,
             labels,
         };
-        let sl = semantic_loss(&inputs, scfg, false)?;
+        let sl = semantic_loss_with(&inputs, scfg, false, ls, &mut sc.semantic)?;
         terms.semantic = sl.value;
-        grads.semantics = Some(scaled(sl.grad_logits, ls));
+        grads.semantics = Some(sl.grad_logits);
         if let Some(g) = &sl.grad_depth {
             axpy(&mut g_depth, ls, g);
         }
@@ -210,6 +259,7 @@ fn map_round_on(
     let mut sum = 0.0;
     let mut lap = Timer::start();
     let mut times = MapTimes::default();
+    let mut scratch = MappingScratch::default();
     for it in 0..mcfg.iterations {
         // u32 ranges: the same draws on every platform. With a current-frame
         // share, one extra draw per iteration picks the current frame (the
@@ -223,7 +273,8 @@ fn map_round_on(
             rng.random_range(0..window.len() as u32) as usize
         };
         let kf = window[k];
-        let (terms, grads, saved) = mapping_loss(rast, map, intr, kf, mcfg, scfg)?;
+        let (terms, mut grads, saved) =
+            mapping_loss(rast, map, intr, kf, mcfg, scfg, &mut scratch)?;
         // The render's own timers split the call into render and loss.
         let mut call = 0.0;
         lap.lap(&mut call);
@@ -254,6 +305,7 @@ fn map_round_on(
         opt.step(map, &gp)?;
         rast.recycle(gp);
         rast.recycle(saved);
+        scratch.reclaim(&mut grads);
         rast.recycle(grads);
         lap.lap(&mut times.optimiser);
         st.iterations = it + 1;

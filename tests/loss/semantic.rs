@@ -296,7 +296,7 @@ fn no_labels_and_no_channels_give_zero_fidelity() {
     assert_eq!((out.fidelity, out.edge), (0.0, 0.0));
 }
 
-/// Same bits with 1 and 3 worker threads, all modules and paths on.
+/// Same bits with 1, 2 and 3 worker threads, all modules and paths on.
 #[test]
 fn deterministic_across_thread_counts() {
     let o = random(9, 70, 37, 11);
@@ -312,9 +312,15 @@ fn deterministic_across_thread_counts() {
             .unwrap()
             .install(|| o.run(&cfg))
     };
-    let (a, b) = (run(1), run(3));
-    assert_eq!(a.value.to_bits(), b.value.to_bits());
-    assert_eq!(a.grad_logits, b.grad_logits);
-    assert_eq!(a.grad_depth.unwrap(), b.grad_depth.unwrap());
-    assert_eq!(a.grad_depth2.unwrap(), b.grad_depth2.unwrap());
+    let bits = |i: &vcs_slam::Image| i.data.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    let a = run(1);
+    for t in [2, 3] {
+        let b = run(t);
+        assert_eq!(a.value.to_bits(), b.value.to_bits(), "{t} threads");
+        assert_eq!(bits(&a.grad_logits), bits(&b.grad_logits), "{t} threads");
+        let (da, db) = (a.grad_depth.as_ref(), b.grad_depth.as_ref());
+        assert_eq!(bits(da.unwrap()), bits(db.unwrap()), "{t} threads");
+        let (da, db) = (a.grad_depth2.as_ref(), b.grad_depth2.as_ref());
+        assert_eq!(bits(da.unwrap()), bits(db.unwrap()), "{t} threads");
+    }
 }
