@@ -169,7 +169,10 @@ impl Default for TrackingConfig {
 pub struct MappingConfig {
     /// Densify and map every N frames (VCS-SLAM 8; SplaTAM 1). Frame 0 always maps.
     pub every: usize,
-    /// Optimisation iterations per mapping round.
+    /// Optimisation iterations per mapping round. Default 45 with
+    /// `current_share` 0.25 (the fast schedule; SplaTAM / the faithful
+    /// config: 60, uniform), chosen by measurement on four scenes
+    /// (docs/BENCHMARKS.md, "Two schedules").
     pub iterations: usize,
     /// Iterations of frame 0's round, which builds the map every later frame
     /// is tracked against: an under-fitted first map biases the tracking
@@ -208,7 +211,9 @@ pub struct MappingConfig {
     /// Probability in [0, 1] that a mapping iteration renders the current
     /// frame rather than a uniformly drawn window member (0 = SplaTAM's
     /// uniform draw). The current frame holds the content densified this
-    /// round, the least fitted part of the map.
+    /// round, the least fitted part of the map: with a uniform draw it gets
+    /// ~2 of 45 iterations, and the next frame's tracking jumps where that
+    /// content is still off (measured on `room0`, frames 8k + 1).
     pub current_share: f64,
 }
 
@@ -216,7 +221,7 @@ impl Default for MappingConfig {
     fn default() -> Self {
         Self {
             every: 8,
-            iterations: 60,
+            iterations: 45,
             first_iterations: 150,
             window: 24,
             keyframe_every: 5,
@@ -234,7 +239,7 @@ impl Default for MappingConfig {
             adam_eps: 1e-15,
             final_round: true,
             window_culling: true,
-            current_share: 0.0,
+            current_share: 0.25,
         }
     }
 }

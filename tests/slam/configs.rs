@@ -30,16 +30,18 @@ fn shipped_configs_parse() {
         (t.tracking.iterations, t.prune.scene_radius_divisor),
         (200, 2.0)
     );
-    // The faithful schedule is SplaTAM's: Adam tracking, 60 mapping iterations.
+    // The faithful schedule is SplaTAM's: Adam tracking, 60 mapping
+    // iterations drawn uniformly from the window.
     let f = SlamConfig::from_file(Path::new("configs/room0_faithful.toml")).unwrap();
     assert_eq!(f.tracking.optimizer, TrackOptimizer::Adam);
     assert_eq!(
         (
             f.tracking.iterations,
             f.mapping.iterations,
-            f.mapping.first_iterations
+            f.mapping.first_iterations,
+            f.mapping.current_share
         ),
-        (40, 60, 60)
+        (40, 60, 60, 0.0)
     );
     assert_eq!(f.dataset, d.dataset);
     assert_eq!(
