@@ -674,7 +674,8 @@ mod tests {
         c.validate().unwrap();
         assert_eq!(c.tracking.iterations, 40);
         assert_eq!(c.mapping.every, 8);
-        assert_eq!(c.mapping.iterations, 60);
+        assert_eq!(c.mapping.iterations, 45);
+        assert_eq!(c.mapping.current_share, 0.25);
         assert_eq!(c.mapping.first_iterations, 150);
         assert_eq!(c.tracking.optimizer, TrackOptimizer::GaussNewton);
         assert_eq!(c.mapping.window, 24);
@@ -693,7 +694,7 @@ mod tests {
         assert_eq!(SlamConfig::from_toml_str(&text, Path::new("x")).unwrap(), c);
         let p = SlamConfig::from_toml_str("[mapping]\nevery = 1\n", Path::new("x")).unwrap();
         assert_eq!(p.mapping.every, 1);
-        assert_eq!(p.mapping.iterations, 60);
+        assert_eq!(p.mapping.iterations, 45);
     }
 
     #[test]
