@@ -72,8 +72,9 @@ fn first_non_finite_serial(v: &[f32]) -> Option<usize> {
     v.iter().position(|x| !x.is_finite())
 }
 
-/// Planar f32 image with a runtime channel count.
-#[derive(Clone, Debug, PartialEq)]
+/// Planar f32 image with a runtime channel count. The default is the
+/// empty 0×0×0 image.
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Image {
     pub width: usize,
     pub height: usize,

@@ -48,7 +48,7 @@ pub fn l1(
     mask: Option<&[bool]>,
     reduction: Reduction,
 ) -> Result<(f64, Image)> {
-    let mut grad = Image::zeros(0, 0, 0);
+    let mut grad = Image::default();
     let value = l1_into(pred, target, mask, reduction, &mut grad)?;
     Ok((value, grad))
 }
@@ -213,7 +213,7 @@ fn blur_into(
 /// `∂ssim/∂x = (G*a + 2x·(G*b) + y·(G*c)) / (pixels·channels)`.
 /// The mapping loss uses `1 - ssim`, i.e. the negated gradient.
 pub fn ssim(pred: &Image, target: &Image) -> Result<(f64, Image)> {
-    let mut grad = Image::zeros(0, 0, 0);
+    let mut grad = Image::default();
     let value = ssim_with(pred, target, &mut SsimScratch::default(), &mut grad)?;
     Ok((value, grad))
 }

@@ -75,6 +75,7 @@ fn scaled(img: Image, a: f32) -> Image {
 /// Work planes and gradient images of [`mapping_loss`], reused across the
 /// iterations of a round so that each loss evaluation allocates (and
 /// page-faults) no full-size images.
+#[derive(Default)]
 pub struct MappingScratch {
     semantic: SemanticScratch,
     ssim: SsimScratch,
@@ -82,19 +83,6 @@ pub struct MappingScratch {
     valid: Vec<bool>,
     color: Option<Image>,
     depth: Option<Image>,
-}
-
-impl Default for MappingScratch {
-    fn default() -> Self {
-        Self {
-            semantic: SemanticScratch::default(),
-            ssim: SsimScratch::default(),
-            ssim_grad: Image::zeros(0, 0, 0),
-            valid: Vec::new(),
-            color: None,
-            depth: None,
-        }
-    }
 }
 
 impl MappingScratch {
@@ -139,10 +127,9 @@ pub fn mapping_loss(
     let sc = scratch;
     sc.valid.clear();
     sc.valid.extend(kf.depth.data.iter().map(|&d| d > 0.0));
-    let empty = || Image::zeros(0, 0, 0);
-    let mut gd = sc.depth.take().unwrap_or_else(empty);
+    let mut gd = sc.depth.take().unwrap_or_default();
     let ld = l1_into(rd, &kf.depth, Some(&sc.valid), Reduction::Mean, &mut gd)?;
-    let mut g_color = sc.color.take().unwrap_or_else(empty);
+    let mut g_color = sc.color.take().unwrap_or_default();
     let lc = l1_into(rc, &kf.color, None, Reduction::Mean, &mut g_color)?;
     let ss = ssim_with(rc, &kf.color, &mut sc.ssim, &mut sc.ssim_grad)?;
     let w = mcfg.ssim_weight;
