@@ -325,3 +325,26 @@ fn bad_knobs_are_errors_naming_the_key() {
         assert!(e.contains(key), "{e}");
     }
 }
+
+/// The four real-segmenter benchmark scenes are their clean scenes (same
+/// seed, camera, layout and path) with one and the same `[sensor]` and
+/// `[corruption]` mix, so the ablation over them varies only the scene.
+#[test]
+fn the_segmenter_scenes_are_their_clean_scenes_with_one_mix() {
+    let load = |name: &str| {
+        let path = format!("{}/configs/synth/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+        SynthConfig::from_file(std::path::Path::new(&path)).unwrap()
+    };
+    let mix = load("room0_segmenter");
+    assert!(mix.corruption.band_px > 0 && mix.corruption.confusion_rate > 0.0);
+    assert!(mix.sensor.depth_noise_k > 0.0);
+    for scene in ["room0", "office", "bedroom", "kitchen"] {
+        let clean = load(scene);
+        let mut noisy = load(&format!("{scene}_segmenter"));
+        assert_eq!(noisy.sensor, mix.sensor, "{scene}");
+        assert_eq!(noisy.corruption, mix.corruption, "{scene}");
+        noisy.sensor = clean.sensor.clone();
+        noisy.corruption = clean.corruption.clone();
+        assert_eq!(noisy, clean, "{scene}");
+    }
+}
