@@ -72,6 +72,7 @@ fn frame(w: usize, h: usize, c: usize) -> Frame {
 }
 
 /// Buffers kept across iterations, as the mapper keeps them.
+#[derive(Default)]
 struct Scratch {
     gd: Image,
     gc: Image,
@@ -118,13 +119,7 @@ fn bench(c: &mut Criterion) {
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(3));
     let cfg = SemanticConfig::default();
-    let mut sc = Scratch {
-        gd: Image::zeros(0, 0, 0),
-        gc: Image::zeros(0, 0, 0),
-        gs: Image::zeros(0, 0, 0),
-        ssim: SsimScratch::default(),
-        sem: SemanticScratch::default(),
-    };
+    let mut sc = Scratch::default();
     for (w, h) in [(320, 240), (640, 480)] {
         for classes in [16, 27, 101] {
             let f = frame(w, h, classes);
