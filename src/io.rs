@@ -244,8 +244,11 @@ pub fn write_exr(path: &Path, img: &Image, channel: usize) -> Result<()> {
     let pixels = SpecificChannels::build()
         .with_channel("Y")
         .with_pixel_fn(|p: Vec2<usize>| (plane[p.1 * w + p.0],));
+    // Serial compression: the parallel writer stores blocks in the order
+    // they finish, so the same image gave different bytes run to run.
     exr::prelude::Image::from_channels((img.width, img.height), pixels)
         .write()
+        .non_parallel()
         .to_file(path)
         .map_err(|e| Error::image(path, format!("cannot write EXR: {e}")))
 }
@@ -318,6 +321,30 @@ mod tests {
         );
         std::fs::write(dir.join("bad.png"), b"not a png").unwrap();
         assert!(read_color(&dir.join("bad.png")).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// The same image gives the same EXR bytes every time (a 320×240
+    /// image is many compressed blocks; the parallel writer ordered them
+    /// by completion).
+    #[test]
+    fn exr_bytes_are_deterministic() {
+        let dir = std::env::temp_dir().join(format!("vcs_io_exr_{}", std::process::id()));
+        let mut d = Image::zeros(320, 240, 1);
+        let mut x = 1u32;
+        for v in d.data.iter_mut() {
+            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            *v = (x >> 8) as f32 / (1 << 24) as f32;
+        }
+        let first = {
+            write_exr(&dir.join("a.exr"), &d, 0).unwrap();
+            std::fs::read(dir.join("a.exr")).unwrap()
+        };
+        for _ in 0..5 {
+            write_exr(&dir.join("b.exr"), &d, 0).unwrap();
+            assert!(std::fs::read(dir.join("b.exr")).unwrap() == first);
+        }
+        assert_eq!(read_exr(&dir.join("b.exr")).unwrap(), d);
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
