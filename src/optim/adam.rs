@@ -266,6 +266,65 @@ impl PoseAdam {
     }
 }
 
+/// The hyper-parameters and step count of an Adam optimiser over a whole
+/// map whose moments live on a `wgpu` rasterizer's device
+/// ([`crate::render::Rasterizer::backward_adam_step`]): the same update as
+/// [`MapAdam`] (fresh moments at the first step, a group with learning rate
+/// 0 left as is), run where the map is, so a mapping iteration moves no
+/// map-sized data between host and device.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DeviceAdam {
+    lrs: MapLearningRates,
+    settings: AdamSettings,
+    t: u32,
+}
+
+impl DeviceAdam {
+    /// A fresh optimiser (no steps yet).
+    pub fn new(lrs: &MapLearningRates, settings: AdamSettings) -> Self {
+        Self {
+            lrs: *lrs,
+            settings,
+            t: 0,
+        }
+    }
+
+    /// Number of steps taken.
+    pub fn steps(&self) -> u32 {
+        self.t
+    }
+
+    /// Counts one more step and returns its f32 constants, computed as
+    /// [`Adam::step`] computes them: per group (in `GROUP_NAMES` order)
+    /// lr/(1 − β1ᵗ) and whether it is optimised, then β1, β2, ε and
+    /// √(1 − β2ᵗ).
+    #[cfg_attr(not(feature = "wgpu"), allow(dead_code))]
+    pub(crate) fn next_step(&mut self) -> ([(f32, bool); 6], [f32; 4]) {
+        self.t += 1;
+        let s = self.settings;
+        let bc1 = 1.0 - s.beta1.powi(self.t as i32);
+        let bc2 = 1.0 - s.beta2.powi(self.t as i32);
+        let l = &self.lrs;
+        let lrs = [
+            l.means,
+            l.log_scales,
+            l.quats,
+            l.opacity_logits,
+            l.colors,
+            l.semantics,
+        ];
+        (
+            lrs.map(|lr| ((lr / bc1) as f32, lr != 0.0)),
+            [
+                s.beta1 as f32,
+                s.beta2 as f32,
+                s.eps as f32,
+                bc2.sqrt() as f32,
+            ],
+        )
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -6,4 +6,4 @@
 
 pub mod adam;
 
-pub use adam::{Adam, AdamSettings, MapAdam, MapLearningRates, PoseAdam};
+pub use adam::{Adam, AdamSettings, DeviceAdam, MapAdam, MapLearningRates, PoseAdam};

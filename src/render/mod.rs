@@ -166,6 +166,10 @@ pub struct Saved {
     /// it finds the render's buffers still on the device (0: none).
     #[cfg_attr(not(feature = "wgpu"), allow(dead_code))]
     pub(crate) device_token: u64,
+    /// The GPU backend's visible splats and tile instances (its index
+    /// buffers stay on the device).
+    #[cfg_attr(not(feature = "wgpu"), allow(dead_code))]
+    pub(crate) device_counts: (usize, usize),
 }
 
 impl Saved {
@@ -175,11 +179,17 @@ impl Saved {
     }
     /// Number of splat–tile instances after binning.
     pub fn instances(&self) -> usize {
-        self.bins.inst_splat.len()
+        match self.backend {
+            Backend::Cpu => self.bins.inst_splat.len(),
+            Backend::Wgpu => self.device_counts.1,
+        }
     }
     /// Number of Gaussians that survived culling.
     pub fn visible(&self) -> usize {
-        self.ids.len()
+        match self.backend {
+            Backend::Cpu => self.ids.len(),
+            Backend::Wgpu => self.device_counts.0,
+        }
     }
     /// Final transmittance per pixel (row-major), `1 − silhouette`.
     pub fn final_transmittance(&self) -> &[f32] {

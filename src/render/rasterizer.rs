@@ -19,7 +19,7 @@ use crate::{Error, Result};
 /// Which implementation renders, as `[render] backend` names it.
 ///
 /// The CPU tile rasterizer is the reference; the `wgpu` backend runs the
-/// compositing forward and backward as WGSL compute kernels and is checked
+/// same stages as WGSL compute kernels and is checked
 /// against it (docs/RENDERING.md, "The wgpu backend"). Both names always
 /// parse; [`Rasterizer::new`] reports a backend this build or machine cannot
 /// run.
@@ -30,8 +30,9 @@ pub enum Backend {
     #[default]
     Cpu,
     /// WGSL compute kernels on a `wgpu` adapter (cargo feature `wgpu`):
-    /// projection, binning and the per-Gaussian reduction stay on the CPU,
-    /// the compositing forward and backward run on the device.
+    /// projection, binning, compositing, their backward and the
+    /// per-Gaussian reduction all run on the device, where the map stays
+    /// between renders.
     Wgpu,
 }
 
@@ -273,6 +274,58 @@ impl Rasterizer {
             Engine::Cpu(sc) => backward::backward(sc, map, intr, pose_cw, saved, grads, want),
             #[cfg(feature = "wgpu")]
             Engine::Wgpu(g) => g.backward(map, intr, pose_cw, saved, grads, want),
+        }
+    }
+
+    /// Whether [`Rasterizer::backward_adam_step`] can keep the optimiser on
+    /// the device (the [`Backend::Wgpu`] backend).
+    pub fn optimises_on_device(&self) -> bool {
+        self.backend() == Backend::Wgpu
+    }
+
+    /// A mapping step with the optimiser on the device ([`Backend::Wgpu`]):
+    /// the backward of `saved` to the parameters (as
+    /// [`Rasterizer::render_backward`]), then one step of `adam` applied to
+    /// the device's copy of `map`; no gradients come back. The host `map`
+    /// stays as it was until [`Rasterizer::pull_map`] brings the result
+    /// back; renders in between draw the device's copy. Editing the host map
+    /// before that is an error (renders compare it with the last upload), as
+    /// is a non-finite gradient (the step then changes nothing), or a CPU
+    /// rasterizer (its optimiser is [`crate::optim::MapAdam`]).
+    pub fn backward_adam_step(
+        &mut self,
+        map: &GaussianMap,
+        intr: &Intrinsics,
+        pose_cw: &Pose,
+        saved: &Saved,
+        grads: &ImageGrads,
+        adam: &mut crate::optim::DeviceAdam,
+    ) -> Result<BackwardTimings> {
+        check_inputs(map, intr, pose_cw)?;
+        check_saved(self.backend(), map, intr, pose_cw, saved)?;
+        match &mut self.engine {
+            Engine::Cpu(_) => {
+                let _ = (grads, adam);
+                Err(Error::invalid(
+                    "backward_adam_step",
+                    "the CPU backend keeps the map on the host: use MapAdam::step",
+                ))
+            }
+            #[cfg(feature = "wgpu")]
+            Engine::Wgpu(g) => g.backward_adam_step(map, intr, pose_cw, saved, grads, adam),
+        }
+    }
+
+    /// Brings the result of [`Rasterizer::backward_adam_step`]s into `map`
+    /// (a no-op when none are pending, and for the CPU backend).
+    pub fn pull_map(&mut self, map: &mut GaussianMap) -> Result<()> {
+        match &mut self.engine {
+            Engine::Cpu(_) => {
+                let _ = map;
+                Ok(())
+            }
+            #[cfg(feature = "wgpu")]
+            Engine::Wgpu(g) => g.pull_map(map),
         }
     }
 

@@ -14,7 +14,7 @@ use crate::img::Image;
 use crate::loss::photometric::{Reduction, SsimScratch, l1_into, ssim_with};
 use crate::loss::semantic::{SemanticConfig, SemanticInputs, SemanticScratch, semantic_loss_with};
 use crate::map::GaussianMap;
-use crate::optim::{AdamSettings, MapAdam, MapLearningRates};
+use crate::optim::{AdamSettings, DeviceAdam, MapAdam, MapLearningRates};
 use crate::render::{GradRequest, ImageGrads, Rasterizer, RenderRequest, visible_in_any};
 use crate::{Error, Result};
 use rand::Rng;
@@ -242,61 +242,82 @@ fn map_round_on(
         eps: mcfg.adam_eps,
         ..Default::default()
     };
-    let mut opt = MapAdam::new(map, &learning_rates(mcfg), settings);
+    // With the `wgpu` backend the optimiser runs on the device, where the
+    // map is (no map-sized transfers per iteration); the host map gets the
+    // result at the end of the round, also when the round fails.
+    let mut device_opt = rast
+        .optimises_on_device()
+        .then(|| DeviceAdam::new(&learning_rates(mcfg), settings));
+    let mut opt = device_opt
+        .is_none()
+        .then(|| MapAdam::new(map, &learning_rates(mcfg), settings));
     let mut sum = 0.0;
     let mut lap = Timer::start();
     let mut times = MapTimes::default();
     let mut scratch = MappingScratch::default();
-    for it in 0..mcfg.iterations {
-        // u32 ranges: the same draws on every platform. With a current-frame
-        // share, one extra draw per iteration picks the current frame (the
-        // window's last member) with that probability; without, the draws
-        // are SplaTAM's uniform ones.
-        let current = mcfg.current_share > 0.0
-            && rng.random_range(0..1u32 << 24) < (mcfg.current_share * (1u32 << 24) as f64) as u32;
-        let k = if current {
-            window.len() - 1
-        } else {
-            rng.random_range(0..window.len() as u32) as usize
-        };
-        let kf = window[k];
-        let (terms, mut grads, saved) =
-            mapping_loss(rast, map, intr, kf, mcfg, scfg, &mut scratch)?;
-        // The render's own timers split the call into render and loss.
-        let mut call = 0.0;
-        lap.lap(&mut call);
-        let ft = saved.timings();
-        let render_s = ft.project + ft.bin + ft.raster;
-        times.render += render_s;
-        times.loss += call - render_s;
-        if it == 0 {
-            st.first = terms;
+    let mut rounds = || -> Result<()> {
+        for it in 0..mcfg.iterations {
+            // u32 ranges: the same draws on every platform. With a
+            // current-frame share, one extra draw per iteration picks the
+            // current frame (the window's last member) with that
+            // probability; without, the draws are SplaTAM's uniform ones.
+            let current = mcfg.current_share > 0.0
+                && rng.random_range(0..1u32 << 24)
+                    < (mcfg.current_share * (1u32 << 24) as f64) as u32;
+            let k = if current {
+                window.len() - 1
+            } else {
+                rng.random_range(0..window.len() as u32) as usize
+            };
+            let kf = window[k];
+            let (terms, mut grads, saved) =
+                mapping_loss(rast, map, intr, kf, mcfg, scfg, &mut scratch)?;
+            // The render's own timers split the call into render and loss.
+            let mut call = 0.0;
+            lap.lap(&mut call);
+            let ft = saved.timings();
+            let render_s = ft.project + ft.bin + ft.raster;
+            times.render += render_s;
+            times.loss += call - render_s;
+            if it == 0 {
+                st.first = terms;
+            }
+            st.last = terms;
+            sum += terms.total;
+            if let Some(dev) = device_opt.as_mut() {
+                // Backward and optimiser step in one device submission.
+                rast.backward_adam_step(map, intr, &kf.pose_cw, &saved, &grads, dev)?;
+                lap.lap(&mut times.backward);
+            } else if let Some(opt) = opt.as_mut() {
+                let g = rast.render_backward(
+                    map,
+                    intr,
+                    &kf.pose_cw,
+                    &saved,
+                    &grads,
+                    GradRequest {
+                        params: true,
+                        pose: false,
+                    },
+                )?;
+                lap.lap(&mut times.backward);
+                let gp = g.params.ok_or_else(|| {
+                    Error::internal("render_backward gave no requested parameter gradients")
+                })?;
+                opt.step(map, &gp)?;
+                rast.recycle(gp);
+            }
+            rast.recycle(saved);
+            scratch.reclaim(&mut grads);
+            rast.recycle(grads);
+            lap.lap(&mut times.optimiser);
+            st.iterations = it + 1;
         }
-        st.last = terms;
-        sum += terms.total;
-        let g = rast.render_backward(
-            map,
-            intr,
-            &kf.pose_cw,
-            &saved,
-            &grads,
-            GradRequest {
-                params: true,
-                pose: false,
-            },
-        )?;
-        lap.lap(&mut times.backward);
-        let gp = g.params.ok_or_else(|| {
-            Error::internal("render_backward gave no requested parameter gradients")
-        })?;
-        opt.step(map, &gp)?;
-        rast.recycle(gp);
-        rast.recycle(saved);
-        scratch.reclaim(&mut grads);
-        rast.recycle(grads);
-        lap.lap(&mut times.optimiser);
-        st.iterations = it + 1;
-    }
+        Ok(())
+    };
+    let done = rounds();
+    rast.pull_map(map)?;
+    done?;
     st.times = times;
     st.mean_total = sum / st.iterations.max(1) as f64;
     Ok(st)

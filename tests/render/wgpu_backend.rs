@@ -24,6 +24,10 @@ use vcs_slam::{Image, Intrinsics, Pose};
 const IMAGE_TOL: f64 = 1e-4;
 /// Relative L2 tolerance on each gradient group and the pose.
 const GRAD_TOL: f64 = 1e-3;
+/// Share of an image's values that may be threshold flips, and their
+/// largest difference (of the value range).
+const FLIP_SHARE: f64 = 1e-4;
+const FLIP_TOL: f64 = 1e-2;
 
 fn gpu() -> Rasterizer {
     match Rasterizer::new(Backend::Wgpu) {
@@ -67,8 +71,11 @@ fn images(o: &RenderOutput) -> [(&'static str, &Option<Image>); 5] {
 /// gradient group and pose (relative L2), blend counts.
 #[derive(Debug, Default)]
 struct Worst {
+    /// Largest difference of each image outside the threshold flips.
     image: [f64; 5],
     grad: [f64; 7],
+    /// Values past the image tolerance (threshold flips).
+    flips: usize,
 }
 
 fn rel_l2(a: &[f64], b: &[f64]) -> f64 {
@@ -105,18 +112,41 @@ fn compare(name: &str, gpu: &Run, cpu: &Run) -> Worst {
             .zip(&b.data)
             .map(|(x, y)| f64::from((x - y).abs()))
             .fold(0.0, f64::max);
-        w.image[i] = d / range;
+        // Values past the tolerance must be threshold flips: a rounding
+        // difference flipping one pixel's α ≥ 1/255 or T < 1e-4 test moves
+        // it by at most about two such splats' weight (≤ 1e-2 of the
+        // range), and only a handful of values may be affected.
+        let flips: Vec<f64> = (a.data.iter().zip(&b.data))
+            .map(|(x, y)| f64::from((x - y).abs()))
+            .filter(|&e| e > IMAGE_TOL * range)
+            .collect();
+        let allowed = ((FLIP_SHARE * b.data.len() as f64).ceil() as usize).max(2);
         assert!(
-            d <= IMAGE_TOL * range,
-            "{name}: {what} differs by {d:e} (range {range})"
+            flips.len() <= allowed && d <= FLIP_TOL * range,
+            "{name}: {what}: {} values differ by more than {IMAGE_TOL} of the range (at most \
+             {allowed} threshold flips allowed), worst {d:e} (range {range})",
+            flips.len()
         );
+        let inner = (a.data.iter().zip(&b.data))
+            .map(|(x, y)| f64::from((x - y).abs()))
+            .filter(|&e| e <= IMAGE_TOL * range)
+            .fold(0.0, f64::max);
+        w.image[i] = inner / range;
+        w.flips += flips.len();
     }
     let (bg, bc) = (gpu.1.blends(), cpu.1.blends());
     assert!(
         bg.abs_diff(bc) as f64 <= 1e-3 * bc as f64,
         "{name}: blends {bg} vs {bc}"
     );
-    assert_eq!(gpu.1.instances(), cpu.1.instances());
+    // A pixel box may shift by one column where px ± radius lands within
+    // rounding of a pixel centre, moving a splat into or out of a border
+    // tile.
+    let (ia, ib) = (gpu.1.instances() as f64, cpu.1.instances() as f64);
+    assert!(
+        (ia - ib).abs() <= 1e-4 * ib,
+        "{name}: instances {ia} vs {ib}"
+    );
     let ga = grads_groups(gpu.2.params.as_ref().unwrap());
     let gb = grads_groups(cpu.2.params.as_ref().unwrap());
     for (j, (a, b)) in ga.iter().zip(&gb).enumerate() {
@@ -135,8 +165,9 @@ fn compare(name: &str, gpu: &Run, cpu: &Run) -> Worst {
         w.grad[6]
     );
     eprintln!(
-        "{name}: blends gpu {bg} cpu {bc}; image max|Δ|/range {:?}; grad rel L2 {:?}",
+        "{name}: blends gpu {bg} cpu {bc}; image max|Δ|/range {:?}, {} flips; grad rel L2 {:?}",
         w.image.map(|v| format!("{v:.1e}")),
+        w.flips,
         w.grad.map(|v| format!("{v:.1e}"))
     );
     w
@@ -330,6 +361,227 @@ fn saved_state_is_tied_to_its_backend_and_empty_map_works() {
     assert!(out.color.unwrap().data.iter().all(|&v| v == 0.0));
     assert!(s.final_transmittance().iter().all(|&t| t == 1.0));
     assert!(g.device_name().is_some());
+}
+
+/// A SLAM-seeded room frame: the map the system seeds from frame 0 of the
+/// synthetic test sequence (one Gaussian per valid pixel, semantic logits
+/// from the labels), rendered from frame 1's pose with the loss-like
+/// upstream of a tracking step, against the CPU.
+#[test]
+fn slam_seeded_room_frame_matches_cpu() {
+    use slam_common::{CLASSES, frame, intrinsics, trajectory};
+    use vcs_slam::map::gaussians::SeedOptions;
+    let k = intrinsics(64, 48);
+    let f0 = frame(0, &k, &trajectory(0));
+    let mut m = GaussianMap::new(ScaleKind::Isotropic, CLASSES);
+    m.seed_from_rgbd(
+        &f0.color,
+        &f0.depth,
+        f0.labels.as_ref(),
+        &k,
+        &trajectory(0).inverse(),
+        None,
+        1,
+        &SeedOptions::default(),
+    )
+    .unwrap();
+    assert!(m.len() > 2000, "{}", m.len());
+    let pose = trajectory(1).inverse();
+    let (_, ig) = random_upstream(&RefMap::from_map(&m), &k, Upstream::ALL, 4);
+    let a = run(&mut gpu(), &m, &k, &pose, &ig);
+    let b = run(&mut Rasterizer::default(), &m, &k, &pose, &ig);
+    compare("seeded room frame", &a, &b);
+}
+
+/// A map and image large enough that every sort, scan and dispatch runs
+/// over many workgroups (20k Gaussians, 160×120, ~100k tile instances,
+/// depth ties broken by index): images, blends and gradients against the
+/// CPU.
+#[test]
+fn large_scene_matches_cpu() {
+    let k = Intrinsics::new(120.0, 125.0, 79.5, 59.5, 160, 120).unwrap();
+    let pose = Pose::exp(&[0.02, 0.01, -0.03, 0.01, 0.02, -0.01]);
+    let mut m = random_scene(20_000, 3, ScaleKind::Anisotropic, &k, &pose, 41);
+    // Exact depth ties: copies of the first Gaussians at the same depth.
+    for i in 0..500 {
+        let mean = m.mean(i);
+        let ls: [f32; 3] = m.log_scales[3 * i..3 * i + 3].try_into().unwrap();
+        m.push(
+            mean,
+            &ls,
+            [1.0, 0.0, 0.0, 0.0],
+            0.5,
+            [0.2, 0.4, 0.6],
+            &[0.0, 1.0, -1.0],
+            0,
+        )
+        .unwrap();
+    }
+    add_edge_cases(&mut m, &k, &pose);
+    add_stack(&mut m, &pose);
+    let (_, ig) = random_upstream(&RefMap::from_map(&m), &k, Upstream::ALL, 8);
+    let a = run(&mut gpu(), &m, &k, &pose, &ig);
+    let b = run(&mut Rasterizer::default(), &m, &k, &pose, &ig);
+    assert!(b.1.instances() > 50_000, "{}", b.1.instances());
+    assert_eq!(a.1.visible(), b.1.visible());
+    compare("large aniso C=3", &a, &b);
+}
+
+/// The map stays on the device: a second render of the same map uploads
+/// no map data, an edit uploads only the chunks it touched, growth uploads
+/// it all; every render equals a fresh rasterizer's, bit for bit.
+#[test]
+fn map_stays_on_the_device_and_edits_are_uploaded() {
+    let k = cam();
+    let pose = Pose::IDENTITY;
+    let mut m = scene(ScaleKind::Isotropic, 4, 21, &k, &pose);
+    let map_bytes = 4
+        * (m.means.len()
+            + m.log_scales.len()
+            + m.quats.len()
+            + m.opacity_logits.len()
+            + m.colors.len()
+            + m.semantics.len()) as u64;
+    let (_, ig) = random_upstream(&RefMap::from_map(&m), &k, Upstream::ALL, 2);
+    let mut g = gpu();
+    let fresh = |m: &GaussianMap| run(&mut gpu(), m, &k, &pose, &ig);
+    let up = |g: &Rasterizer| g.transfers().upload_bytes;
+    let first = run(&mut g, &m, &k, &pose, &ig);
+    let u0 = up(&g);
+    assert!(u0 >= map_bytes, "{u0} < {map_bytes}");
+    // Same map: only parameters and the upstream images move.
+    let again = run(&mut g, &m, &k, &pose, &ig);
+    let ig_bytes: u64 = [
+        &ig.color,
+        &ig.depth,
+        &ig.depth2,
+        &ig.silhouette,
+        &ig.semantics,
+    ]
+    .iter()
+    .filter_map(|i| i.as_ref())
+    .map(|i| 4 * i.data.len() as u64)
+    .sum();
+    let d1 = up(&g) - u0;
+    assert!(d1 < ig_bytes + 4096, "re-render uploaded {d1} bytes");
+    assert_same_bits("re-render", &first, &again);
+    // One colour edited: one chunk (≤ 16 KiB) of map data.
+    m.colors[7] = 0.123;
+    let edited = run(&mut g, &m, &k, &pose, &ig);
+    let d2 = up(&g) - u0 - d1;
+    assert!(d2 < ig_bytes + 4096 + 16384, "an edit uploaded {d2} bytes");
+    assert_same_bits("edited", &edited, &fresh(&m));
+    // Growth: a new packing, everything again.
+    m.push(
+        [0.0, 0.0, 2.0],
+        &[-3.0],
+        [1.0, 0.0, 0.0, 0.0],
+        1.0,
+        [0.9; 3],
+        &[0.5; 4],
+        0,
+    )
+    .unwrap();
+    let u3 = up(&g);
+    let grown = run(&mut g, &m, &k, &pose, &ig);
+    assert!(up(&g) - u3 >= map_bytes);
+    assert_same_bits("grown", &grown, &fresh(&m));
+}
+
+/// The device optimiser: three mapping-like steps with the Adam step on
+/// the device equal, to rounding, three steps of the host `MapAdam` on the
+/// same device's gradients; editing the host map while steps are pending is
+/// an error; `pull_map` brings the result back and the CPU backend refuses.
+#[test]
+fn device_adam_matches_host_adam_on_the_same_gradients() {
+    use vcs_slam::optim::{AdamSettings, DeviceAdam, MapAdam, MapLearningRates};
+    let k = cam();
+    let pose = Pose::exp(&[0.01, 0.02, -0.01, 0.0, 0.01, 0.0]);
+    let m0 = scene(ScaleKind::Anisotropic, 5, 31, &k, &pose);
+    let (_, ig) = random_upstream(&RefMap::from_map(&m0), &k, Upstream::ALL, 9);
+    let lrs = MapLearningRates::default();
+    let settings = AdamSettings::default();
+    let req = RenderRequest::ALL;
+    let want = vcs_slam::render::GradRequest {
+        params: true,
+        pose: false,
+    };
+    // Host optimiser on the GPU's gradients.
+    let mut host = m0.clone();
+    let mut g = gpu();
+    let mut opt = MapAdam::new(&host, &lrs, settings);
+    for _ in 0..3 {
+        let (_, saved) = g.render(&host, &k, &pose, &req).unwrap();
+        let gr = g
+            .render_backward(&host, &k, &pose, &saved, &ig, want)
+            .unwrap();
+        opt.step(&mut host, gr.params.as_ref().unwrap()).unwrap();
+    }
+    // Device optimiser.
+    let mut dev = m0.clone();
+    let mut g = gpu();
+    let mut adam = DeviceAdam::new(&lrs, settings);
+    for i in 0..3 {
+        let (_, saved) = g.render(&dev, &k, &pose, &req).unwrap();
+        g.backward_adam_step(&dev, &k, &pose, &saved, &ig, &mut adam)
+            .unwrap();
+        if i == 1 {
+            let mut edited = dev.clone();
+            edited.colors[0] += 0.5;
+            let e = g.render(&edited, &k, &pose, &req).unwrap_err().to_string();
+            assert!(e.contains("pull_map"), "{e}");
+        }
+    }
+    assert_eq!(adam.steps(), 3);
+    assert_eq!(dev.means, m0.means, "the host map waits for pull_map");
+    g.pull_map(&mut dev).unwrap();
+    let groups = |m: &GaussianMap| {
+        [
+            m.means.clone(),
+            m.log_scales.clone(),
+            m.quats.clone(),
+            m.opacity_logits.clone(),
+            m.colors.clone(),
+            m.semantics.clone(),
+        ]
+    };
+    let lr = [
+        lrs.means,
+        lrs.log_scales,
+        lrs.quats,
+        lrs.opacity_logits,
+        lrs.colors,
+        lrs.semantics,
+    ];
+    let mut moved = 0;
+    for (j, ((a, b), o)) in groups(&dev)
+        .iter()
+        .zip(groups(&host))
+        .zip(groups(&m0))
+        .enumerate()
+    {
+        let d = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f32, f32::max);
+        moved += a.iter().zip(&o).filter(|(x, y)| x != y).count();
+        // A step moves a parameter by at most ~3 lr; the two optimisers
+        // differ by the device's rounding of √ and ÷ only.
+        assert!(f64::from(d) <= 1e-4 * lr[j], "group {j}: max |Δ| {d:e}");
+    }
+    assert!(moved > 1000, "{moved}");
+    // Rendering after the pull uploads nothing new and equals a fresh render.
+    let (a, _) = g.render(&dev, &k, &pose, &req).unwrap();
+    let (b, _) = gpu().render(&dev, &k, &pose, &req).unwrap();
+    assert_eq!(a.color.unwrap().data, b.color.unwrap().data);
+    let mut cpu = Rasterizer::default();
+    let (_, saved) = cpu.render(&dev, &k, &pose, &req).unwrap();
+    let e = cpu
+        .backward_adam_step(&dev, &k, &pose, &saved, &ig, &mut adam)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("MapAdam"), "{e}");
 }
 
 #[path = "../slam/slam_common.rs"]

@@ -11,10 +11,10 @@ struct Params {
     height: u32,
     tiles_x: u32,
     nfp: u32,
-    // Active upstream channels, start of the instance list in `idx`, of
-    // the upstream planes in `gin` and of the final T plane in `fwd_f`.
+    // Active upstream channels, start of the upstream planes in `gin` and
+    // of the final T plane in `fwd_f`.
     nact: u32,
-    inst_base: u32,
+    pad0: u32,
     gin_base: u32,
     t_base: u32,
 }
@@ -46,8 +46,8 @@ fn backward(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_inde
     let inside = x < P.width && y < P.height;
     let pix = select(0u, y * P.width + x, inside);
     let tile = wg.y * P.tiles_x + wg.x;
-    let a = idx[tile];
-    let n = idx[tile + 1u] - a;
+    let a = tiles[tile];
+    let n = tiles[tile + 1u] - a;
     let gstride = 6u + P.nact;
     var t = 1.0;
     var last = 0u;
@@ -73,7 +73,7 @@ fn backward(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_inde
     var gs = 0.0;
     for (var kk = kmax; kk > 0u; kk--) {
         let k = kk - 1u;
-        let r = idx[P.inst_base + a + k] * R_STRIDE;
+        let r = inst[a + k] * R_STRIDE;
         let row = records[r + 10u] * P.nfp;
         var d = array<f32, 6>(0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         var w = 0.0;

@@ -11,8 +11,10 @@ const T_MIN: f32 = 1e-4;
 // bits; a float load could flush those denormal patterns).
 @group(0) @binding(1) var<storage, read> records: array<u32>;
 @group(0) @binding(2) var<storage, read> feats: array<f32>;
-// [tile offsets (ntiles + 1) | instances | per-kernel tail], see Params.
-@group(0) @binding(3) var<storage, read> idx: array<u32>;
+// First instance slot of each tile (ntiles + 1), and the depth rank (record)
+// of each instance slot: the device binning's output (prep.wgsl).
+@group(0) @binding(3) var<storage, read> tiles: array<u32>;
+@group(0) @binding(8) var<storage, read> inst: array<u32>;
 
 fn rf(r: u32, j: u32) -> f32 {
     return bitcast<f32>(records[r + j]);

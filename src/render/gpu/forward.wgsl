@@ -7,13 +7,12 @@ struct Params {
     width: u32,
     height: u32,
     tiles_x: u32,
-    // Floats per feature row, output planes, start of the instance list
-    // and of the plane → feature table in `idx`.
+    // Floats per feature row, output planes.
     nfp: u32,
     nout: u32,
-    inst_base: u32,
-    chan_base: u32,
-    pad: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
@@ -21,6 +20,8 @@ struct Params {
 @group(0) @binding(4) var<storage, read_write> out_f: array<f32>;
 // Per pixel the last contributor count, then the pixel's blend count.
 @group(0) @binding(5) var<storage, read_write> out_u: array<u32>;
+// The feature index of each output plane.
+@group(0) @binding(9) var<storage, read> chans: array<u32>;
 
 @compute @workgroup_size(16, 16, 1)
 fn forward(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
@@ -35,13 +36,13 @@ fn forward(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) l
         out_f[c * hw + pix] = 0.0;
     }
     let tile = wg.y * P.tiles_x + wg.x;
-    let a = idx[tile];
-    let b = idx[tile + 1u];
+    let a = tiles[tile];
+    let b = tiles[tile + 1u];
     var t = 1.0;
     var last = 0u;
     var blends = 0u;
     for (var k = a; k < b; k++) {
-        let r = idx[P.inst_base + k] * R_STRIDE;
+        let r = inst[k] * R_STRIDE;
         let h = splat_at(r, x, y);
         if h.alpha <= 0.0 {
             continue;
@@ -55,7 +56,7 @@ fn forward(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_id) l
         let row = records[r + 10u] * P.nfp;
         for (var c = 0u; c < P.nout; c++) {
             let o = c * hw + pix;
-            out_f[o] = out_f[o] + w * feats[row + idx[P.chan_base + c]];
+            out_f[o] = out_f[o] + w * feats[row + chans[c]];
         }
         t = nt;
         last = k - a + 1u;
