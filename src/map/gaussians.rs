@@ -101,6 +101,19 @@ pub struct MapGrads {
 }
 
 impl MapGrads {
+    /// The groups in [`GROUP_NAMES`] order, to write.
+    #[cfg_attr(not(feature = "wgpu"), allow(dead_code))]
+    pub(crate) fn groups_mut(&mut self) -> [&mut Vec<f32>; 6] {
+        [
+            &mut self.means,
+            &mut self.log_scales,
+            &mut self.quats,
+            &mut self.opacity_logits,
+            &mut self.colors,
+            &mut self.semantics,
+        ]
+    }
+
     /// Zeros shaped like `map`.
     pub fn zeros_like(map: &GaussianMap) -> Self {
         Self {
@@ -255,7 +268,7 @@ impl GaussianMap {
 
     /// The parameter groups in [`GROUP_NAMES`] order, with their values per
     /// Gaussian.
-    fn groups(&self) -> [(&Vec<f32>, usize); 6] {
+    pub(crate) fn groups(&self) -> [(&Vec<f32>, usize); 6] {
         [
             (&self.means, 3),
             (&self.log_scales, self.scale_kind.dim()),
@@ -263,6 +276,19 @@ impl GaussianMap {
             (&self.opacity_logits, 1),
             (&self.colors, 3),
             (&self.semantics, self.num_classes),
+        ]
+    }
+
+    /// The parameter groups in [`GROUP_NAMES`] order, to write.
+    #[cfg_attr(not(feature = "wgpu"), allow(dead_code))]
+    pub(crate) fn groups_mut(&mut self) -> [&mut Vec<f32>; 6] {
+        [
+            &mut self.means,
+            &mut self.log_scales,
+            &mut self.quats,
+            &mut self.opacity_logits,
+            &mut self.colors,
+            &mut self.semantics,
         ]
     }
 

@@ -29,6 +29,25 @@ pub struct AdamSettings {
     pub eps: f64,
 }
 
+impl AdamSettings {
+    /// The f32 constants of step `t` (1-based) at learning rate `lr`, as the
+    /// update uses them: lr/(1 − β1ᵗ), then β1, β2, ε and √(1 − β2ᵗ). One
+    /// home for the host update and the device one (`DeviceAdam`).
+    fn step_constants(&self, lr: f64, t: u32) -> (f32, [f32; 4]) {
+        let bc1 = 1.0 - self.beta1.powi(t as i32);
+        let bc2 = 1.0 - self.beta2.powi(t as i32);
+        (
+            (lr / bc1) as f32,
+            [
+                self.beta1 as f32,
+                self.beta2 as f32,
+                self.eps as f32,
+                bc2.sqrt() as f32,
+            ],
+        )
+    }
+}
+
 impl Default for AdamSettings {
     /// PyTorch's defaults except ε = 1e-15 (SplaTAM / docs/CONVENTIONS.md §4).
     fn default() -> Self {
@@ -97,13 +116,8 @@ impl Adam {
             ));
         }
         self.t += 1;
-        let s = self.settings;
-        let bc1 = 1.0 - s.beta1.powi(self.t as i32);
-        let bc2 = 1.0 - s.beta2.powi(self.t as i32);
         // p -= lr/bc1 · m / (√v / √bc2 + ε), written as torch does it.
-        let step = (self.lr / bc1) as f32;
-        let sqrt_bc2 = bc2.sqrt() as f32;
-        let (b1, b2, eps) = (s.beta1 as f32, s.beta2 as f32, s.eps as f32);
+        let (step, [b1, b2, eps, sqrt_bc2]) = self.settings.step_constants(self.lr, self.t);
         params
             .par_chunks_mut(CHUNK)
             .zip(grads.par_chunks(CHUNK))
@@ -294,16 +308,14 @@ impl DeviceAdam {
         self.t
     }
 
-    /// Counts one more step and returns its f32 constants, computed as
-    /// [`Adam::step`] computes them: per group (in `GROUP_NAMES` order)
+    /// Counts one more step and returns its f32 constants (those of
+    /// [`Adam::step`]): per group (in `GROUP_NAMES` order)
     /// lr/(1 − β1ᵗ) and whether it is optimised, then β1, β2, ε and
     /// √(1 − β2ᵗ).
     #[cfg_attr(not(feature = "wgpu"), allow(dead_code))]
     pub(crate) fn next_step(&mut self) -> ([(f32, bool); 6], [f32; 4]) {
         self.t += 1;
-        let s = self.settings;
-        let bc1 = 1.0 - s.beta1.powi(self.t as i32);
-        let bc2 = 1.0 - s.beta2.powi(self.t as i32);
+        let (s, t) = (self.settings, self.t);
         let l = &self.lrs;
         let lrs = [
             l.means,
@@ -314,13 +326,8 @@ impl DeviceAdam {
             l.semantics,
         ];
         (
-            lrs.map(|lr| ((lr / bc1) as f32, lr != 0.0)),
-            [
-                s.beta1 as f32,
-                s.beta2 as f32,
-                s.eps as f32,
-                bc2.sqrt() as f32,
-            ],
+            lrs.map(|lr| (s.step_constants(lr, t).0, lr != 0.0)),
+            s.step_constants(0.0, t).1,
         )
     }
 }

@@ -571,7 +571,7 @@ fn device_adam_matches_host_adam_on_the_same_gradients() {
         assert!(f64::from(d) <= 1e-4 * lr[j], "group {j}: max |Δ| {d:e}");
     }
     assert!(moved > 1000, "{moved}");
-    // Rendering after the pull uploads nothing new and equals a fresh render.
+    // Rendering after the pull equals a fresh render.
     let (a, _) = g.render(&dev, &k, &pose, &req).unwrap();
     let (b, _) = gpu().render(&dev, &k, &pose, &req).unwrap();
     assert_eq!(a.color.unwrap().data, b.color.unwrap().data);

@@ -129,53 +129,41 @@ const PARAM_WORDS: usize = 48;
 const SYNC_CHUNK: usize = 4096;
 
 /// Where each parameter group lives in the packed device copy of a map
-/// (word offsets; means at 0), and the map's shape.
+/// (word offsets, groups in `GROUP_NAMES` order, each `n × per` long), and
+/// the map's shape.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct Packing {
     n: usize,
     ks: usize,
     ncls: usize,
-    /// Offsets of log-scales, quaternions, opacity logits, colours,
-    /// semantic logits, and the total length.
-    off: [usize; 6],
+    /// Where each group starts (means at 0).
+    starts: [usize; 6],
+    /// The packed length.
+    total: usize,
 }
 
 impl Packing {
     fn of(map: &GaussianMap) -> Self {
-        let (n, ks, ncls) = (map.len(), map.scale_kind.dim(), map.num_classes);
-        let s = 3 * n;
-        let q = s + ks * n;
-        let o = q + 4 * n;
-        let c = o + n;
-        let sem = c + 3 * n;
+        let n = map.len();
+        let mut starts = [0; 6];
+        let mut at = 0;
+        for (s, (_, per)) in starts.iter_mut().zip(map.groups()) {
+            *s = at;
+            at += per * n;
+        }
         Self {
             n,
-            ks,
-            ncls,
-            off: [s, q, o, c, sem, sem + ncls * n],
+            ks: map.scale_kind.dim(),
+            ncls: map.num_classes,
+            starts,
+            total: at,
         }
     }
 
-    fn total(&self) -> usize {
-        self.off[5]
-    }
-
-    /// Where each group starts, in `GROUP_NAMES` order (means at 0).
-    fn starts(&self) -> [usize; 6] {
-        [
-            0,
-            self.off[0],
-            self.off[1],
-            self.off[2],
-            self.off[3],
-            self.off[4],
-        ]
-    }
-
-    /// Copies a packed buffer into six map-shaped groups (means,
-    /// log-scales, quaternions, opacity logits, colours, semantics).
+    /// Copies a packed buffer into six map-shaped groups (`groups_mut` of
+    /// a map or its gradients).
     fn unpack(&self, packed: &[f32], groups: [&mut Vec<f32>; 6]) {
-        for (dst, at) in groups.into_iter().zip(self.starts()) {
+        for (dst, at) in groups.into_iter().zip(self.starts) {
             let len = dst.len();
             dst.copy_from_slice(&packed[at..at + len]);
         }
@@ -183,15 +171,8 @@ impl Packing {
 
     /// The map's groups with their packed offsets.
     fn groups<'a>(&self, map: &'a GaussianMap) -> [(&'a [f32], usize); 6] {
-        let [m, s, q, o, c, sem] = self.starts();
-        [
-            (&map.means, m),
-            (&map.log_scales, s),
-            (&map.quats, q),
-            (&map.opacity_logits, o),
-            (&map.colors, c),
-            (&map.semantics, sem),
-        ]
+        let g = map.groups();
+        std::array::from_fn(|k| (g[k].0.as_slice(), self.starts[k]))
     }
 }
 
@@ -336,11 +317,11 @@ fn params(pk: &Packing, cam: &Cam, l: &Layout) -> [u32; PARAM_WORDS] {
         ty as u32,
         padded(l.nfeat) as u32,
         pk.ncls as u32,
-        pk.off[0] as u32,
-        pk.off[1] as u32,
-        pk.off[2] as u32,
-        pk.off[3] as u32,
-        pk.off[4] as u32,
+        pk.starts[1] as u32,
+        pk.starts[2] as u32,
+        pk.starts[3] as u32,
+        pk.starts[4] as u32,
+        pk.starts[5] as u32,
         opt(l.color),
         opt(l.depth),
         opt(l.depth2),
@@ -677,10 +658,10 @@ impl Gpu {
         if self.ahead && fresh {
             return Err(edited());
         }
-        self.ensure(Slot::Map, 4 * pk.total() as u64)?;
+        self.ensure(Slot::Map, 4 * pk.total as u64)?;
         if fresh {
             self.shadow.clear();
-            self.shadow.resize(pk.total(), 0.0);
+            self.shadow.resize(pk.total, 0.0);
         }
         let mut changed = false;
         for (src, at) in pk.groups(map) {
@@ -739,20 +720,10 @@ impl Gpu {
             ));
         }
         let enc = self.device.create_command_encoder(&Default::default());
-        let got = self.submit_and_read(enc, &[(Slot::Map, 0, 4 * pk.total() as u64)])?;
+        let got = self.submit_and_read(enc, &[(Slot::Map, 0, 4 * pk.total as u64)])?;
         let packed: &[f32] = bytemuck::cast_slice(&got[0]);
         self.shadow.copy_from_slice(packed);
-        pk.unpack(
-            packed,
-            [
-                &mut map.means,
-                &mut map.log_scales,
-                &mut map.quats,
-                &mut map.opacity_logits,
-                &mut map.colors,
-                &mut map.semantics,
-            ],
-        );
+        pk.unpack(packed, map.groups_mut());
         self.ahead = false;
         Ok(())
     }
@@ -765,7 +736,7 @@ impl Gpu {
         pk: &Packing,
         adam: &mut crate::optim::DeviceAdam,
     ) -> Result<()> {
-        let total = pk.total();
+        let total = pk.total;
         let bytes = 4 * total as u64;
         self.ensure(Slot::AdamM, bytes)?;
         self.ensure(Slot::AdamV, bytes)?;
@@ -778,7 +749,7 @@ impl Gpu {
         let (sizes, hyper) = adam.next_step();
         let mut words = [0u32; 40];
         // Group starts, then the total: the `starts` vectors.
-        for (w, o) in words.iter_mut().zip(pk.starts()) {
+        for (w, o) in words.iter_mut().zip(pk.starts) {
             *w = o as u32;
         }
         words[6] = total as u32;
@@ -822,7 +793,7 @@ impl Gpu {
         }
         let e = flag as usize;
         let names = crate::map::gaussians::GROUP_NAMES;
-        let starts = pk.starts();
+        let starts = pk.starts;
         let g = starts.iter().rposition(|&s| s <= e).unwrap_or(0);
         Err(Error::invalid(
             "gradient",
@@ -1133,9 +1104,9 @@ impl Gpu {
                 // (`sync_map` checks the map).
                 self.sync_map(map)?;
                 let pk = Packing::of(map);
-                self.ensure(Slot::Grads, 4 * pk.total() as u64)?;
+                self.ensure(Slot::Grads, 4 * pk.total as u64)?;
                 let mut enc = self.device.create_command_encoder(&Default::default());
-                enc.clear_buffer(self.buf(Slot::Grads), 0, Some(4 * pk.total() as u64));
+                enc.clear_buffer(self.buf(Slot::Grads), 0, Some(4 * pk.total as u64));
                 self.record_adam(&mut enc, &pk, adam)?;
                 let got = self.submit_and_read(enc, &[(Slot::AdamBad, 0, 4)])?;
                 Self::adam_error(&pk, got[0][0])?;
@@ -1209,7 +1180,7 @@ impl Gpu {
         self.upload(Slot::Params, 0, bytemuck::cast_slice(&p[..]));
         self.transfers.upload_s += t1.elapsed().as_secs_f64();
         self.ensure(Slot::InstGrads, 4 * (ninst * gstride) as u64)?;
-        self.ensure(Slot::Grads, 4 * pk.total() as u64)?;
+        self.ensure(Slot::Grads, 4 * pk.total as u64)?;
         // Pose slots only when the pose is wanted (the binding needs a
         // buffer either way).
         let pose_words = if want.pose { n } else { 0 };
@@ -1302,7 +1273,7 @@ impl Gpu {
             self.record_adam(&mut enc, &pk, adam)?;
             copies.push((Slot::AdamBad, 0, 4));
         } else if want.params {
-            copies.push((Slot::Grads, 0, 4 * pk.total() as u64));
+            copies.push((Slot::Grads, 0, 4 * pk.total as u64));
         }
         if want.pose {
             copies.push((pose_slot, 0, 48));
@@ -1317,17 +1288,7 @@ impl Gpu {
             let words = got.next().unwrap_or_default();
             let packed: &[f32] = bytemuck::cast_slice(&words);
             let mut g = uninit_like(&mut self.cpu.floats, map);
-            pk.unpack(
-                packed,
-                [
-                    &mut g.means,
-                    &mut g.log_scales,
-                    &mut g.quats,
-                    &mut g.opacity_logits,
-                    &mut g.colors,
-                    &mut g.semantics,
-                ],
-            );
+            pk.unpack(packed, g.groups_mut());
             result.params = Some(g);
         }
         if want.pose {

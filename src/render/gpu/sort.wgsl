@@ -81,6 +81,19 @@ fn wg_exclusive_scan(i: u32, v: u32) -> u32 {
     return r;
 }
 
+// Sum of this invocation's run of data[0..n] in block b.
+fn run_sum(i: u32, b: u32) -> u32 {
+    let base = b * BLOCK + i * PER;
+    var s = 0u;
+    for (var k = 0u; k < PER; k++) {
+        let idx = base + k;
+        if idx < p.n {
+            s += data[idx];
+        }
+    }
+    return s;
+}
+
 // Scan, up: upper[b] = sum of block b of data[0..n].
 @compute @workgroup_size(256)
 fn scan_reduce(
@@ -92,14 +105,7 @@ fn scan_reduce(
     if b >= p.nblocks {
         return;
     }
-    let base = b * BLOCK + i * PER;
-    var s = 0u;
-    for (var k = 0u; k < PER; k++) {
-        let idx = base + k;
-        if idx < p.n {
-            s += data[idx];
-        }
-    }
+    let s = run_sum(i, b);
     _ = wg_exclusive_scan(i, s);
     if i == 0u {
         upper[b] = sc_rows[16];
@@ -120,13 +126,7 @@ fn scan_down(
         return;
     }
     let base = b * BLOCK + i * PER;
-    var s = 0u;
-    for (var k = 0u; k < PER; k++) {
-        let idx = base + k;
-        if idx < p.n {
-            s += data[idx];
-        }
-    }
+    let s = run_sum(i, b);
     var block_off = 0u;
     if p.add_upper != 0u {
         block_off = upper[b];
