@@ -120,6 +120,12 @@ pub struct TrackingConfig {
     /// Gauss–Newton: converged when an accepted step moves the camera by
     /// less than this (metres of translation plus radians of rotation).
     pub gn_tolerance: f64,
+    /// Gauss–Newton: stop after this many rejected steps in a row (≥ 1;
+    /// each costs a render). Default 1: near the optimum the rendered L1
+    /// loss stops falling and a step retried with ten times the damping
+    /// almost never finds a lower one (2 of 703 retries over 300 frames of
+    /// `room0`), so further retries mostly cost renders.
+    pub gn_rejections: usize,
     /// Fault injection (a tracking glitch): every `perturb_every`-th frame
     /// (t = k·perturb_every, k ≥ 1) the tracked pose is moved by
     /// `perturb_m` metres and `perturb_rad` radians in seeded random
@@ -156,6 +162,7 @@ impl Default for TrackingConfig {
             gn_eps_color: 0.01,
             gn_damping: 1e-3,
             gn_tolerance: 2e-5,
+            gn_rejections: 1,
             perturb_every: 0,
             perturb_m: 0.02,
             perturb_rad: 0.01,
@@ -586,6 +593,7 @@ impl SlamConfig {
         pos("tracking.gn_eps_color", t.gn_eps_color)?;
         pos("tracking.gn_damping", t.gn_damping)?;
         nonneg("tracking.gn_tolerance", t.gn_tolerance)?;
+        atleast1("tracking.gn_rejections", t.gn_rejections)?;
         nonneg("tracking.perturb_m", t.perturb_m)?;
         nonneg("tracking.perturb_rad", t.perturb_rad)?;
         unit(

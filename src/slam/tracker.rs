@@ -371,8 +371,8 @@ fn damped_step(ne: &Normal, lambda: f64) -> Option<[f64; 6]> {
 /// and the normal equations ([`normal_equations`]); a step is kept only
 /// when the loss at the new pose is lower (the damping then falls tenfold,
 /// else it rises tenfold and the step is retried from the kept pose). Stops
-/// when an accepted step is shorter than `cfg.gn_tolerance`, after three
-/// rejections in a row, or after `cfg.iterations` renders. Forward renders
+/// when an accepted step is shorter than `cfg.gn_tolerance`, after
+/// `cfg.gn_rejections` rejections in a row, or after `cfg.iterations` renders. Forward renders
 /// only: no backward pass. Returns the kept pose (the lowest loss seen with
 /// a non-empty mask), with the same conventions as [`track_adam`].
 pub fn track_gauss_newton(
@@ -410,7 +410,7 @@ pub fn track_gauss_newton(
     };
     let mut lambda = cfg.gn_damping;
     let mut rejected = 0;
-    while best.iterations < cfg.iterations && best.pixels > 0 && rejected < 3 {
+    while best.iterations < cfg.iterations && best.pixels > 0 && rejected < cfg.gn_rejections {
         let Some(delta) = damped_step(&ne, lambda) else {
             lambda *= 10.0;
             rejected += 1;

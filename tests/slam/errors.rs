@@ -22,6 +22,12 @@ fn bad_configs() {
     std::fs::write(&f, "[mapping]\nevery = 0\n").unwrap();
     let e = err_of(SlamConfig::resolve(Some(&f), None, &[]));
     assert!(e.contains("mapping.every"), "{e}");
+    let e = err_of(SlamConfig::resolve(
+        None,
+        None,
+        &["tracking.gn_rejections=0".into()],
+    ));
+    assert!(e.contains("tracking.gn_rejections"), "{e}");
     std::fs::write(&f, "[dataset]\nkind = \"kinect\"\npath = \"x\"\n").unwrap();
     let e = err_of(SlamConfig::resolve(Some(&f), None, &[]));
     assert!(e.contains("bad.toml:2") && e.contains("kinect"), "{e}");

@@ -141,3 +141,57 @@ fn gauss_newton_tracking_recovers_a_large_motion() {
     assert!(tr.iterations < 25, "{} renders", tr.iterations);
     assert_eq!(tr.times.backward, 0.0, "no backward pass");
 }
+
+/// `gn_rejections` stops the Gauss–Newton tracker after that many rejected
+/// steps in a row: each allowed rejection costs at most one more render at
+/// the end, and stopping at the first one keeps the sub-millimetre result
+/// (near the optimum a rejected step is rarely followed by a better one).
+#[test]
+fn gauss_newton_stops_after_the_allowed_rejections() {
+    let intr = intrinsics(80, 60);
+    let map = fitted_map(&intr);
+    let gt_cw = Pose::exp(&[0.02, -0.015, 0.01, 0.015, -0.02, 0.01]).inverse();
+    let (obs, _) = render(&map, &intr, &gt_cw, &RenderRequest::TRACKING).unwrap();
+    let (color, depth) = (obs.color.unwrap(), obs.depth.unwrap());
+    let mut rast = Rasterizer::default();
+    let runs: Vec<_> = (1..=3)
+        .map(|gn_rejections| {
+            let cfg = TrackingConfig {
+                iterations: 40,
+                optimizer: TrackOptimizer::GaussNewton,
+                gn_rejections,
+                // Never converged by step length: the search ends on
+                // rejections (or the cap).
+                gn_tolerance: 0.0,
+                ..Default::default()
+            };
+            let tr = track(
+                &mut rast,
+                &map,
+                &intr,
+                &color,
+                &depth,
+                &Pose::IDENTITY,
+                &cfg,
+            )
+            .unwrap();
+            let (t, r) = err(&tr.pose_cw, &gt_cw);
+            eprintln!(
+                "GN, {gn_rejections} rejections: {} renders, {t:.6} m {r:.6} rad, loss {}",
+                tr.iterations, tr.loss
+            );
+            assert!(t < 1e-3 && r < 1e-3, "error {t} m {r} rad");
+            (tr.iterations, tr.loss)
+        })
+        .collect();
+    // One more allowed rejection: the same search up to where the shorter
+    // one stopped, then one render more (rejected too: the same result) or
+    // a continued search (a lower loss).
+    for w in runs.windows(2) {
+        let ((n0, l0), (n1, l1)) = (w[0], w[1]);
+        assert!(n0 <= n1 && l1 <= l0, "{runs:?}");
+        assert!(n1 != n0 + 1 || l1 == l0, "{runs:?}");
+    }
+    // Stopping at the first rejection saves renders.
+    assert!(runs[0].0 + 2 <= runs[2].0, "{runs:?}");
+}
