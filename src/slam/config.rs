@@ -119,6 +119,9 @@ pub struct TrackingConfig {
     pub gn_damping: f64,
     /// Gauss–Newton: converged when an accepted step moves the camera by
     /// less than this (metres of translation plus radians of rotation).
+    /// Default 1e-4 (0.1 mm + 0.1 mrad, a tenth of the default run's
+    /// frame-to-frame error): chosen on five configs, where it saves a fifth
+    /// of the tracking renders against 2e-5 at the same ATE on average.
     pub gn_tolerance: f64,
     /// Gauss–Newton: stop after this many rejected steps in a row (≥ 1;
     /// each costs a render). Default 1: near the optimum the rendered L1
@@ -161,7 +164,7 @@ impl Default for TrackingConfig {
             gn_eps_depth: 0.002,
             gn_eps_color: 0.01,
             gn_damping: 1e-3,
-            gn_tolerance: 2e-5,
+            gn_tolerance: 1e-4,
             gn_rejections: 1,
             perturb_every: 0,
             perturb_m: 0.02,
