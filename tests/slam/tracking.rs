@@ -12,11 +12,29 @@ use vcs_slam::render::{Rasterizer, RenderRequest, render};
 use vcs_slam::slam::config::{MappingConfig, TrackOptimizer, TrackingConfig};
 use vcs_slam::slam::keyframes::Keyframe;
 use vcs_slam::slam::mapper::map_round;
-use vcs_slam::slam::tracker::track;
+use vcs_slam::slam::tracker::{TrackResult, track};
 
 fn err(a: &Pose, b: &Pose) -> (f64, f64) {
     let d = a.inverse().compose(b);
     (d.translation.length(), d.rotation_angle())
+}
+
+/// Tracks, from identity, the map's own rendering at the true pose
+/// `gt_cw` (so the test measures the tracker alone; map quality is the
+/// end-to-end test's business). Returns the result and its translation and
+/// rotation errors.
+fn track_from_identity(
+    map: &GaussianMap,
+    intr: &vcs_slam::geom::Intrinsics,
+    gt_cw: &Pose,
+    cfg: &TrackingConfig,
+) -> (TrackResult, f64, f64) {
+    let (obs, _) = render(map, intr, gt_cw, &RenderRequest::TRACKING).unwrap();
+    let (color, depth) = (obs.color.unwrap(), obs.depth.unwrap());
+    let mut rast = Rasterizer::default();
+    let tr = track(&mut rast, map, intr, &color, &depth, &Pose::IDENTITY, cfg).unwrap();
+    let (t, r) = err(&tr.pose_cw, gt_cw);
+    (tr, t, r)
 }
 
 /// A map fitted to frame 0 of the box room (60 mapping iterations).
@@ -66,13 +84,8 @@ fn tracking_recovers_a_perturbation() {
     let intr = intrinsics(80, 60);
     let map = fitted_map(&intr);
     // The camera truly moved by 2 cm and ~1°; tracking starts at identity.
-    // The observation is the fixed map's own rendering at the true pose, so
-    // the test measures the tracker alone (map quality is the end-to-end
-    // test's business).
     let gt_wc = Pose::exp(&[0.015, -0.01, 0.008, 0.01, -0.012, 0.004]);
     let gt_cw = gt_wc.inverse();
-    let (obs, _) = render(&map, &intr, &gt_cw, &RenderRequest::TRACKING).unwrap();
-    let (color, depth) = (obs.color.unwrap(), obs.depth.unwrap());
     let (t0, r0) = err(&Pose::IDENTITY, &gt_cw);
     let cfg = TrackingConfig {
         iterations: 100,
@@ -80,19 +93,8 @@ fn tracking_recovers_a_perturbation() {
         ..Default::default()
     };
     let start = std::time::Instant::now();
-    let mut rast = Rasterizer::default();
-    let tr = track(
-        &mut rast,
-        &map,
-        &intr,
-        &color,
-        &depth,
-        &Pose::IDENTITY,
-        &cfg,
-    )
-    .unwrap();
+    let (tr, t1, r1) = track_from_identity(&map, &intr, &gt_cw, &cfg);
     let dt = start.elapsed().as_secs_f64();
-    let (t1, r1) = err(&tr.pose_cw, &gt_cw);
     eprintln!(
         "init err {:.4} m {:.4} rad -> {:.5} m {:.5} rad; loss {} -> {} ({} px) in {dt:.2}s",
         t0, r0, t1, r1, tr.initial_loss, tr.loss, tr.pixels
@@ -111,8 +113,6 @@ fn gauss_newton_tracking_recovers_a_large_motion() {
     let map = fitted_map(&intr);
     let gt_wc = Pose::exp(&[0.03, -0.02, 0.015, 0.025, -0.03, 0.01]);
     let gt_cw = gt_wc.inverse();
-    let (obs, _) = render(&map, &intr, &gt_cw, &RenderRequest::TRACKING).unwrap();
-    let (color, depth) = (obs.color.unwrap(), obs.depth.unwrap());
     let (t0, r0) = err(&Pose::IDENTITY, &gt_cw);
     assert!(t0 > 0.035 && r0 > 0.04, "{t0} {r0}");
     let cfg = TrackingConfig {
@@ -120,18 +120,7 @@ fn gauss_newton_tracking_recovers_a_large_motion() {
         optimizer: TrackOptimizer::GaussNewton,
         ..Default::default()
     };
-    let mut rast = Rasterizer::default();
-    let tr = track(
-        &mut rast,
-        &map,
-        &intr,
-        &color,
-        &depth,
-        &Pose::IDENTITY,
-        &cfg,
-    )
-    .unwrap();
-    let (t1, r1) = err(&tr.pose_cw, &gt_cw);
+    let (tr, t1, r1) = track_from_identity(&map, &intr, &gt_cw, &cfg);
     eprintln!(
         "GN: {t0:.4} m {r0:.4} rad -> {t1:.6} m {r1:.6} rad in {} renders; loss {} -> {}",
         tr.iterations, tr.initial_loss, tr.loss
@@ -151,9 +140,6 @@ fn gauss_newton_stops_after_the_allowed_rejections() {
     let intr = intrinsics(80, 60);
     let map = fitted_map(&intr);
     let gt_cw = Pose::exp(&[0.02, -0.015, 0.01, 0.015, -0.02, 0.01]).inverse();
-    let (obs, _) = render(&map, &intr, &gt_cw, &RenderRequest::TRACKING).unwrap();
-    let (color, depth) = (obs.color.unwrap(), obs.depth.unwrap());
-    let mut rast = Rasterizer::default();
     let runs: Vec<_> = (1..=3)
         .map(|gn_rejections| {
             let cfg = TrackingConfig {
@@ -165,17 +151,7 @@ fn gauss_newton_stops_after_the_allowed_rejections() {
                 gn_tolerance: 0.0,
                 ..Default::default()
             };
-            let tr = track(
-                &mut rast,
-                &map,
-                &intr,
-                &color,
-                &depth,
-                &Pose::IDENTITY,
-                &cfg,
-            )
-            .unwrap();
-            let (t, r) = err(&tr.pose_cw, &gt_cw);
+            let (tr, t, r) = track_from_identity(&map, &intr, &gt_cw, &cfg);
             eprintln!(
                 "GN, {gn_rejections} rejections: {} renders, {t:.6} m {r:.6} rad, loss {}",
                 tr.iterations, tr.loss
