@@ -119,12 +119,14 @@ pub struct TrackingConfig {
     pub gn_damping: f64,
     /// Gauss–Newton: converged when an accepted step moves the camera by
     /// less than this (metres of translation plus radians of rotation).
-    /// Default 1e-4 (0.1 mm + 0.1 mrad, a tenth of the default run's
-    /// frame-to-frame error): chosen on five configs, where it saves a fifth
-    /// of the tracking renders against 2e-5 at the same ATE on average.
+    /// Default 1e-4 (0.1 mm + 0.1 mrad, about a tenth of the default run's
+    /// frame-to-frame error): chosen on five configs, where it saves about a
+    /// fifth of the tracking renders against 2e-5 (8 % on fast motion) at
+    /// the same ATE on average.
     pub gn_tolerance: f64,
     /// Gauss–Newton: stop after this many rejected steps in a row (≥ 1;
-    /// each costs a render). Default 1: near the optimum the rendered L1
+    /// each costs a render, except a step whose damped system has no
+    /// solution). Default 1: near the optimum the rendered L1
     /// loss stops falling and a step retried with ten times the damping
     /// almost never finds a lower one (2 of 703 retries over 300 frames of
     /// `room0`), so further retries mostly cost renders.

@@ -372,8 +372,8 @@ fn damped_step(ne: &Normal, lambda: f64) -> Option<[f64; 6]> {
 /// when the loss at the new pose is lower (the damping then falls tenfold,
 /// else it rises tenfold and the step is retried from the kept pose). Stops
 /// when an accepted step is shorter than `cfg.gn_tolerance`, after
-/// `cfg.gn_rejections` rejections in a row, or after `cfg.iterations` renders. Forward renders
-/// only: no backward pass. Returns the kept pose (the lowest loss seen with
+/// `cfg.gn_rejections` rejections in a row, or after `cfg.iterations`
+/// renders. Forward renders only: no backward pass. Returns the kept pose (the lowest loss seen with
 /// a non-empty mask), with the same conventions as [`track_adam`].
 pub fn track_gauss_newton(
     rast: &mut Rasterizer,
