@@ -227,6 +227,17 @@ pub struct MappingConfig {
     /// ~2 of 45 iterations, and the next frame's tracking jumps where that
     /// content is still off (measured on `room0`, frames 8k + 1).
     pub current_share: f64,
+    /// With a current-frame share (`current_share` = s > 0): a round whose
+    /// densification covered a fraction f > s of the frame's pixels draws
+    /// the current frame with probability f and runs `⌈iterations·(1 −
+    /// s)/(1 − f)⌉` iterations (at most twice `iterations`), so the current
+    /// frame, the only one holding the new content, fits it for f of the
+    /// round while the window members keep their iterations
+    /// ([`crate::slam::mapper::new_content_round`]). Fast handheld motion
+    /// densifies up to ~40 % of a frame per round; the four static scenes at
+    /// most 18 %, where nothing changes. No effect with s = 0 (SplaTAM's
+    /// uniform draw).
+    pub share_new_content: bool,
 }
 
 impl Default for MappingConfig {
@@ -252,6 +263,7 @@ impl Default for MappingConfig {
             final_round: true,
             window_culling: true,
             current_share: 0.25,
+            share_new_content: true,
         }
     }
 }

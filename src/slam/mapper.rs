@@ -179,6 +179,33 @@ pub fn mapping_loss(
     Ok((terms, grads, saved))
 }
 
+/// The current-frame share and the iteration count of a round whose
+/// densification covered `covered` of the frame's `pixels` pixels
+/// (Gaussians added × `map.stride`²). With `mapping.share_new_content` and a
+/// share `s` > 0, a covered fraction `f > s` raises the share to `f` and the
+/// iterations to `⌈n·(1 − s)/(1 − f)⌉` (at most `2n`), so the window members
+/// keep their expected `n·(1 − s)` iterations while the current frame, the
+/// only one holding the new content, gets `f` of them. Otherwise (and with
+/// `s = 0`, SplaTAM's uniform draw) `(s, n)` unchanged.
+pub fn new_content_round(cfg: &MappingConfig, covered: usize, pixels: usize) -> (f64, usize) {
+    let (s, n) = (cfg.current_share, cfg.iterations);
+    if !cfg.share_new_content || s <= 0.0 || pixels == 0 {
+        return (s, n);
+    }
+    let f = (covered as f64 / pixels as f64).min(1.0);
+    if f <= s {
+        return (s, n);
+    }
+    let grown = if f < 1.0 {
+        (n as f64 * (1.0 - s) / (1.0 - f))
+            .ceil()
+            .min(2.0 * n as f64) as usize
+    } else {
+        2 * n
+    };
+    (f, grown.max(n))
+}
+
 /// One mapping round of `cfg.iterations` Adam steps (fresh optimiser state)
 /// over `window`; each iteration renders `window[k]`, `k` drawn uniformly by
 /// `rng`. An empty window or map does nothing.

@@ -6,7 +6,7 @@
 use super::config::SlamConfig;
 use super::densify::{PruneStats, cap_mask, densify_mask, prune};
 use super::keyframes::{Keyframe, sample_points, select_window};
-use super::mapper::{MappingStats, map_round};
+use super::mapper::{MappingStats, map_round, new_content_round};
 use super::stages::{MapTimes, TrackTimes};
 use super::tracker::{TrackResult, constant_velocity, track};
 use crate::data::Frame;
@@ -496,6 +496,9 @@ impl System {
         if self.keyframes.is_empty() {
             mcfg.iterations = mcfg.first_iterations;
         }
+        let covered = added * self.cfg.map.stride.pow(2);
+        (mcfg.current_share, mcfg.iterations) =
+            new_content_round(&mcfg, covered, current.depth.data.len());
         let stats = map_round(
             &mut self.rasterizer,
             &mut self.map,

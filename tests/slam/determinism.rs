@@ -217,3 +217,66 @@ fn two_sided_scene() -> (vcs_slam::geom::Intrinsics, GaussianMap, Vec<Keyframe>)
         .collect();
     (intr, map, kfs)
 }
+
+/// `mapping.share_new_content`: a round that densified more than the share
+/// of the frame gets that fraction as its share and enough iterations for the
+/// window members to keep theirs (at most twice the count); a share of 0
+/// (SplaTAM's uniform draw) and the flag off change nothing.
+#[test]
+fn new_content_raises_the_share_and_the_iterations() {
+    use vcs_slam::slam::mapper::new_content_round;
+    let mut m = SlamConfig::default().mapping;
+    assert_eq!((m.current_share, m.iterations), (0.25, 45));
+    assert!(m.share_new_content);
+    assert_eq!(new_content_round(&m, 100, 1000), (0.25, 45));
+    assert_eq!(new_content_round(&m, 250, 1000), (0.25, 45));
+    // 45·0.75 = 33.75 window iterations: ⌈33.75 / 0.6⌉ = 57.
+    assert_eq!(new_content_round(&m, 400, 1000), (0.4, 57));
+    assert_eq!(new_content_round(&m, 900, 1000), (0.9, 90));
+    assert_eq!(new_content_round(&m, 4000, 1000), (1.0, 90));
+    assert_eq!(new_content_round(&m, 400, 0), (0.25, 45));
+    m.share_new_content = false;
+    assert_eq!(new_content_round(&m, 400, 1000), (0.25, 45));
+    m.share_new_content = true;
+    m.current_share = 0.0;
+    assert_eq!(new_content_round(&m, 400, 1000), (0.0, 45));
+}
+
+/// On fast motion (~17 cm and 6° a frame on the box room, a mapping round
+/// every 2 frames; the round at frame 4 densifies about a third of the
+/// frame) the raised share and iterations change the map, while with
+/// `current_share = 0` the flag changes no bit.
+#[test]
+fn share_new_content_acts_only_on_rounds_with_much_new_content() {
+    let intr = intrinsics(48, 36);
+    let run = |sets: &[&str]| {
+        let mut all: Vec<String> = [
+            "tracking.iterations=6",
+            "mapping.iterations=6",
+            "mapping.first_iterations=6",
+            "mapping.every=2",
+        ]
+        .iter()
+        .chain(sets)
+        .map(|s| s.to_string())
+        .collect();
+        all.push("seed=4".into());
+        let cfg = SlamConfig::resolve(None, None, &all).unwrap();
+        let mut sys = System::new(cfg, intr, CLASSES).unwrap();
+        let mut most = 0.0f64;
+        for i in 0..5 {
+            let r = sys.process(&frame(i, &intr, &trajectory(15 * i))).unwrap();
+            if r.mapping.is_some() && i > 0 {
+                most = most.max(r.added as f64 / (intr.width * intr.height) as f64);
+            }
+        }
+        (sys.map().clone(), most)
+    };
+    let (on, most) = run(&[]);
+    let (off, _) = run(&["mapping.share_new_content=false"]);
+    assert!(most > 0.25, "largest densified fraction {most}");
+    assert_ne!(bits(&on.means), bits(&off.means));
+    let (u_on, _) = run(&["mapping.current_share=0"]);
+    let (u_off, _) = run(&["mapping.current_share=0", "mapping.share_new_content=false"]);
+    same_map_bits(&u_on, &u_off);
+}
