@@ -592,9 +592,10 @@ mod slam_common;
 /// run. The gradients differ in their last bits only (the tests above), but
 /// the loop amplifies any difference (Adam normalises steps, densification
 /// thresholds flip), so the bound is relative to the loop's own
-/// sensitivity: a CPU run on input depths changed by about one f32 ulp
-/// (×(1 + 2⁻²²)). The `wgpu` run may drift from the CPU run by at most
-/// twice that run's drift plus 1 mm / 0.05°. (Small: lavapipe is slow.)
+/// sensitivity: CPU runs on input depths changed by about one f32 ulp
+/// (×(1 ± 2⁻²²)). The `wgpu` run may drift from the CPU run by at most
+/// twice the larger of those runs' drifts plus 1 mm / 0.05°. (Small:
+/// lavapipe is slow.)
 #[test]
 fn short_slam_run_matches_cpu_within_the_loops_own_sensitivity() {
     use slam_common::{CLASSES, frame, intrinsics, trajectory};
@@ -645,13 +646,21 @@ fn short_slam_run_matches_cpu_within_the_loops_own_sensitivity() {
     };
     let (tg, ng, x) = run("wgpu", 0.0);
     let (tc, nc, _) = run("cpu", 0.0);
-    let (tp, np, _) = run("cpu", 2f32.powi(-22));
+    // The loop's sensitivity from the depths scaled up and down by one ulp
+    // (one sample of a chaotic loop's spread underestimates it).
+    let (mut pt, mut pr) = (0.0f64, 0.0f64);
+    let mut np = Vec::new();
+    for perturb in [2f32.powi(-22), -(2f32.powi(-22))] {
+        let (tp, n, _) = run("cpu", perturb);
+        let (t, r) = drift(&tp, &tc);
+        (pt, pr) = (pt.max(t), pr.max(r));
+        np.push(n);
+    }
     let (gt, gr) = drift(&tg, &tc);
-    let (pt, pr) = drift(&tp, &tc);
     eprintln!(
         "SLAM 5 frames 32x24: wgpu vs cpu max |Δcentre| {gt:.2e} m, max Δaxis {gr:.2e}°, \
-         maps {ng} / {nc}; perturbed cpu vs cpu {pt:.2e} m, {pr:.2e}°, map {np}; \
-         transfers {x:?}"
+         maps {ng} / {nc}; perturbed cpu vs cpu (largest of ±1 ulp) {pt:.2e} m, {pr:.2e}°, \
+         maps {np:?}; transfers {x:?}"
     );
     assert!(
         gt <= 2.0 * pt + 1e-3 && gr <= 2.0 * pr + 0.05,
