@@ -196,14 +196,12 @@ pub fn new_content_round(cfg: &MappingConfig, covered: usize, pixels: usize) -> 
     if f <= s {
         return (s, n);
     }
-    let grown = if f < 1.0 {
-        (n as f64 * (1.0 - s) / (1.0 - f))
-            .ceil()
-            .min(2.0 * n as f64) as usize
-    } else {
-        2 * n
-    };
-    (f, grown.max(n))
+    // f > s makes the ratio > 1 (so never fewer than n); f = 1 gives +∞,
+    // which the cap turns into 2n.
+    let grown = (n as f64 * (1.0 - s) / (1.0 - f))
+        .ceil()
+        .min(2.0 * n as f64);
+    (f, grown as usize)
 }
 
 /// One mapping round of `cfg.iterations` Adam steps (fresh optimiser state)
