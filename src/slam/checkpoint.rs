@@ -37,7 +37,8 @@ pub const TEMP_FILE: &str = "checkpoint.safetensors.tmp";
 /// Value of the `format` metadata key.
 pub const FORMAT: &str = "vcs-slam checkpoint";
 /// Layout version; a reader rejects any other.
-pub const VERSION: u32 = 1;
+/// (2: adds `last_mapped`, which the new-content mapping trigger reads.)
+pub const VERSION: u32 = 2;
 
 /// The run driver's progress: which frames were read and what they gave.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -360,6 +361,7 @@ pub fn write(dir: &Path, sys: &System, progress: &RunProgress) -> Result<(PathBu
         ("scale_kind", format!("{:?}", map.scale_kind).to_lowercase()),
         ("keyframes", sys.keyframes().len().to_string()),
         ("pending", sys.pending().is_some().to_string()),
+        ("last_mapped", sys.last_mapped().to_string()),
         ("frames_total", p.frames_total.to_string()),
         ("next_frame", p.next_frame.to_string()),
         ("skipped", serde_json::Value::Array(skipped).to_string()),
@@ -447,11 +449,12 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
         "anisotropic" => ScaleKind::Anisotropic,
         s => return Err(bad(format!("metadata `scale_kind` = `{s}`"))),
     };
-    let (nk, pending, frames_total, next_frame) = (
+    let (nk, pending, frames_total, next_frame, last_mapped) = (
         int("keyframes")?,
         flag("pending")?,
         int("frames_total")?,
         int("next_frame")?,
+        int("last_mapped")?,
     );
     let skipped: Vec<SkippedFrame> =
         serde_json::from_str::<Vec<serde_json::Value>>(get("skipped")?)
@@ -649,6 +652,11 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
             "inconsistent counts: {np} poses, next frame {next_frame}, {frames_total} frames"
         )));
     }
+    if last_mapped >= np.max(1) {
+        return Err(bad(format!(
+            "inconsistent counts: last mapped frame {last_mapped} of {np} poses"
+        )));
+    }
     if m + skipped.len() != next_frame || processed.iter().any(|&i| i >= next_frame) {
         return Err(bad(format!(
             "inconsistent counts: {m} processed + {} skipped frames, next frame {next_frame}",
@@ -669,6 +677,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
             scene_radius,
             timing,
             pending,
+            last_mapped,
         },
         progress: RunProgress {
             frames_total,

@@ -179,8 +179,23 @@ impl Default for TrackingConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MappingConfig {
-    /// Densify and map every N frames (VCS-SLAM 8; SplaTAM 1). Frame 0 always maps.
+    /// Densify and map every N frames (the paper's VCS-SLAM schedule: 8;
+    /// SplaTAM 1). Frame 0 always maps. With a `new_content_trigger`, the
+    /// longest gap between two mapped frames instead: default 12 (the fast
+    /// schedule), chosen by measurement (docs/BENCHMARKS.md, "Two schedules").
     pub every: usize,
+    /// Fraction in [0, 1] of a tracked frame's pixels that, once a
+    /// densification at its pose would add them (silhouette or depth rule,
+    /// [`crate::slam::densify::new_content_fraction`]), makes that frame a
+    /// mapping frame before `every` frames have passed since the last one.
+    /// 0 = off: a fixed interval, every `every`-th frame (the paper's
+    /// schedule). The map then grows when the camera sees new surfaces
+    /// rather than by the clock: a slow pan over mapped content maps every
+    /// `every` frames, fast motion as often as the trigger asks. Default
+    /// 0.35: the four static scenes never see a third of a frame new within
+    /// 12 frames (at most ~25 %), fast handheld motion does within ~8. Ignored
+    /// while `map.max_gaussians` leaves no room.
+    pub new_content_trigger: f64,
     /// Optimisation iterations per mapping round. Default 45 with
     /// `current_share` 0.25 (the fast schedule; SplaTAM / the faithful
     /// config: 60, uniform), chosen by measurement on four scenes
@@ -243,7 +258,8 @@ pub struct MappingConfig {
 impl Default for MappingConfig {
     fn default() -> Self {
         Self {
-            every: 8,
+            every: 12,
+            new_content_trigger: 0.35,
             iterations: 45,
             first_iterations: 150,
             window: 24,
@@ -638,6 +654,7 @@ impl SlamConfig {
         }
         unit("mapping.ssim_weight", m.ssim_weight)?;
         unit("mapping.current_share", m.current_share)?;
+        unit("mapping.new_content_trigger", m.new_content_trigger)?;
         pos("mapping.adam_eps", m.adam_eps)?;
         unit(
             "densify.silhouette_threshold",
@@ -698,7 +715,8 @@ mod tests {
         let c = SlamConfig::default();
         c.validate().unwrap();
         assert_eq!(c.tracking.iterations, 40);
-        assert_eq!(c.mapping.every, 8);
+        assert_eq!(c.mapping.every, 12);
+        assert_eq!(c.mapping.new_content_trigger, 0.35);
         assert_eq!(c.mapping.iterations, 45);
         assert_eq!(c.mapping.current_share, 0.25);
         assert_eq!(c.mapping.first_iterations, 150);

@@ -1,5 +1,6 @@
 //! Densification (SplaTAM's rule, docs/CONVENTIONS.md §4) and pruning.
 
+use super::config::DensifyConfig;
 use crate::img::Image;
 use crate::map::GaussianMap;
 
@@ -37,6 +38,31 @@ pub fn densify_mask(
                 && (s[p] < silhouette_threshold || (d[p] > o[p] && (o[p] - d[p]).abs() > thr))
         })
         .collect()
+}
+
+/// The fraction of the frame's pixels [`densify_mask`] selects with the
+/// thresholds of `cfg`: how much of the frame a densification at this
+/// render's pose would add (at `map.stride` 1, before any `max_gaussians`
+/// limit). 0 for an empty image.
+pub fn new_content_fraction(
+    silhouette: &Image,
+    depth: &Image,
+    sensor_depth: &Image,
+    cfg: &DensifyConfig,
+) -> f64 {
+    let mask = densify_mask(
+        silhouette,
+        depth,
+        sensor_depth,
+        cfg.silhouette_threshold,
+        cfg.depth_error_factor,
+    );
+    let n = mask.iter().filter(|&&m| m).count();
+    if mask.is_empty() {
+        0.0
+    } else {
+        n as f64 / mask.len() as f64
+    }
 }
 
 /// When seeding at the pixels `mask` selects (all when `None`) on every

@@ -91,6 +91,8 @@ pub struct System {
     timing: Timing,
     /// The last frame, kept until a later frame is mapped, for [`System::finish`].
     pending: Option<Keyframe>,
+    /// Sequence position of the latest mapped frame (the seeding one at first).
+    last_mapped: usize,
     /// Renders for tracking, densification and mapping, reusing its
     /// buffers from frame to frame.
     rasterizer: Rasterizer,
@@ -116,6 +118,8 @@ pub struct SystemState {
     pub timing: Timing,
     /// The last frame when it was not mapped (for [`System::finish`]).
     pub pending: Option<Keyframe>,
+    /// Sequence position of the latest mapped frame (0 before any).
+    pub last_mapped: usize,
 }
 
 /// The exact position of a ChaCha8 generator.
@@ -162,6 +166,7 @@ impl System {
             scene_radius: 0.0,
             timing: Timing::default(),
             pending: None,
+            last_mapped: 0,
             rasterizer,
             limited_from: None,
         })
@@ -183,6 +188,7 @@ impl System {
             scene_radius: self.scene_radius,
             timing: self.timing,
             pending: self.pending.clone(),
+            last_mapped: self.last_mapped,
         }
     }
 
@@ -229,12 +235,28 @@ impl System {
         sys.scene_radius = state.scene_radius;
         sys.timing = state.timing;
         sys.pending = state.pending;
+        if state.last_mapped >= sys.poses_cw.len().max(1) {
+            return Err(Error::invalid(
+                "system state",
+                format!(
+                    "last mapped frame {} beyond the {} poses",
+                    state.last_mapped,
+                    sys.poses_cw.len()
+                ),
+            ));
+        }
+        sys.last_mapped = state.last_mapped;
         Ok(sys)
     }
 
     /// The last frame when it was not mapped (what [`System::finish`] maps).
     pub fn pending(&self) -> Option<&Keyframe> {
         self.pending.as_ref()
+    }
+
+    /// Sequence position of the latest mapped frame (0 before any).
+    pub fn last_mapped(&self) -> usize {
+        self.last_mapped
     }
 
     /// The exact position of the mapping-frame sampler.
@@ -407,6 +429,8 @@ impl System {
             } else {
                 prev
             };
+            // The new-content share is only read by the trigger.
+            let probe = (self.cfg.mapping.new_content_trigger > 0.0).then_some(&self.cfg.densify);
             let tr = track(
                 &mut self.rasterizer,
                 &self.map,
@@ -415,6 +439,7 @@ impl System {
                 &frame.depth,
                 &init,
                 &self.cfg.tracking,
+                probe,
             )?;
             self.timing.track.add(&tr.times);
             res.lost = tr.pixels == 0;
@@ -440,8 +465,9 @@ impl System {
             depth: frame.depth.clone(),
             labels: labels.cloned(),
         };
-        let mapped = seeding || t % self.cfg.mapping.every == 0;
+        let mapped = seeding || self.mapping_due(t, res.tracking.as_ref());
         if mapped {
+            self.last_mapped = t;
             let (added, stats, pruned) = self.map_at(&current, !seeding)?;
             if !seeding {
                 res.added = added;
@@ -468,6 +494,21 @@ impl System {
         self.timing.mapping_seconds += res.mapping_seconds;
         self.timing.total_seconds += start.elapsed().as_secs_f64();
         Ok(res)
+    }
+
+    /// Whether tracked frame `t` is a mapping frame: every `every`-th frame,
+    /// or with `mapping.new_content_trigger` > 0, `every` frames after the
+    /// last mapped one or as soon as the tracked pose sees that share of new
+    /// content (while the map has room to grow).
+    fn mapping_due(&self, t: usize, tracked: Option<&TrackResult>) -> bool {
+        let m = &self.cfg.mapping;
+        if m.new_content_trigger <= 0.0 {
+            return t % m.every == 0;
+        }
+        let max = self.cfg.map.max_gaussians;
+        let room = max == 0 || self.map.len() < max;
+        let fresh = tracked.and_then(|tr| tr.new_content).unwrap_or(0.0);
+        t.saturating_sub(self.last_mapped) >= m.every || (room && fresh >= m.new_content_trigger)
     }
 
     /// Densify at `current` (when `densify`), map over its keyframe window

@@ -3,7 +3,8 @@
 //! sensor depth and rendered silhouette above a threshold, a fixed number of
 //! iterations, and the pose with the lowest loss kept.
 
-use super::config::{TrackOptimizer, TrackingConfig};
+use super::config::{DensifyConfig, TrackOptimizer, TrackingConfig};
+use super::densify::new_content_fraction;
 use super::stages::TrackTimes;
 use crate::eval::timing::Timer;
 use crate::geom::{Intrinsics, Pose};
@@ -11,7 +12,7 @@ use crate::img::Image;
 use crate::loss::photometric::{Reduction, l1};
 use crate::map::GaussianMap;
 use crate::optim::{AdamSettings, PoseAdam};
-use crate::render::{GradRequest, ImageGrads, Rasterizer, RenderRequest};
+use crate::render::{GradRequest, ImageGrads, Rasterizer, RenderOutput, RenderRequest, Saved};
 use crate::{Error, Result};
 
 /// Outcome of tracking one frame.
@@ -27,6 +28,10 @@ pub struct TrackResult {
     pub pixels: usize,
     /// Renders evaluated.
     pub iterations: usize,
+    /// When asked for (the `probe` of [`track`]): the fraction of the
+    /// frame's pixels a densification at the kept pose would add
+    /// ([`new_content_fraction`]), from the render that evaluated it.
+    pub new_content: Option<f64>,
     /// Where the time went.
     pub times: TrackTimes,
 }
@@ -51,7 +56,7 @@ fn loss_and_grads(
     cfg: &TrackingConfig,
     lap: &mut Timer,
     times: &mut TrackTimes,
-) -> Result<(f64, usize, ImageGrads, crate::render::Saved)> {
+) -> Result<(f64, usize, ImageGrads, Saved, RenderOutput)> {
     let (out, saved) = rast.render(map, intr, pose_cw, &RenderRequest::TRACKING)?;
     lap.lap(&mut times.render);
     let (rc, rd, rs) = match (&out.color, &out.depth, &out.silhouette) {
@@ -76,9 +81,45 @@ fn loss_and_grads(
         depth: Some(gd),
         ..Default::default()
     };
-    rast.recycle(out);
     lap.lap(&mut times.loss);
-    Ok((loss, pixels, grads, saved))
+    Ok((loss, pixels, grads, saved, out))
+}
+
+/// The render of the best pose so far, held only when the new-content share
+/// is asked for (then measured once, at the end, on the kept pose's images).
+struct KeptRender<'a> {
+    probe: Option<&'a DensifyConfig>,
+    out: Option<RenderOutput>,
+}
+
+impl<'a> KeptRender<'a> {
+    fn new(probe: Option<&'a DensifyConfig>) -> Self {
+        Self { probe, out: None }
+    }
+
+    /// Takes the render of an evaluated pose: kept when that pose became
+    /// the best (`best`) and a probe is set, else handed back.
+    fn offer(&mut self, rast: &mut Rasterizer, out: RenderOutput, best: bool) {
+        if best && self.probe.is_some() {
+            if let Some(old) = self.out.replace(out) {
+                rast.recycle(old);
+            }
+        } else {
+            rast.recycle(out);
+        }
+    }
+
+    /// The new-content share of the kept render ([`new_content_fraction`]
+    /// against the sensor `depth`); its buffers go back to `rast`.
+    fn share(self, rast: &mut Rasterizer, depth: &Image) -> Option<f64> {
+        let (dc, out) = (self.probe?, self.out?);
+        let share = match (&out.depth, &out.silhouette) {
+            (Some(d), Some(s)) => Some(new_content_fraction(s, d, depth, dc)),
+            _ => None,
+        };
+        rast.recycle(out);
+        share
+    }
 }
 
 /// The frame's colour and depth have the camera's size.
@@ -88,7 +129,10 @@ fn check_frame(intr: &Intrinsics, color: &Image, depth: &Image) -> Result<()> {
 }
 
 /// Tracks one frame with the optimiser `cfg.optimizer` selects: [`track_adam`]
-/// (SplaTAM's schedule) or [`track_gauss_newton`].
+/// (SplaTAM's schedule) or [`track_gauss_newton`]. With a `probe` (the
+/// densification rule's thresholds) the result also says how much of the
+/// frame is new content at the kept pose ([`TrackResult::new_content`]).
+#[allow(clippy::too_many_arguments)]
 pub fn track(
     rast: &mut Rasterizer,
     map: &GaussianMap,
@@ -97,11 +141,12 @@ pub fn track(
     depth: &Image,
     init_cw: &Pose,
     cfg: &TrackingConfig,
+    probe: Option<&DensifyConfig>,
 ) -> Result<TrackResult> {
     match cfg.optimizer {
-        TrackOptimizer::Adam => track_adam(rast, map, intr, color, depth, init_cw, cfg),
+        TrackOptimizer::Adam => track_adam(rast, map, intr, color, depth, init_cw, cfg, probe),
         TrackOptimizer::GaussNewton => {
-            track_gauss_newton(rast, map, intr, color, depth, init_cw, cfg)
+            track_gauss_newton(rast, map, intr, color, depth, init_cw, cfg, probe)
         }
     }
 }
@@ -111,7 +156,8 @@ pub fn track(
 /// evaluated pose with the lowest loss. Poses whose mask is empty are never
 /// chosen (an empty mask gives a loss of 0 without meaning anything); if no
 /// evaluated pose has pixels in the mask, `init_cw` is returned with
-/// `pixels = 0` and the caller decides.
+/// `pixels = 0` and the caller decides. `probe`: as for [`track`].
+#[allow(clippy::too_many_arguments)]
 pub fn track_adam(
     rast: &mut Rasterizer,
     map: &GaussianMap,
@@ -120,6 +166,7 @@ pub fn track_adam(
     depth: &Image,
     init_cw: &Pose,
     cfg: &TrackingConfig,
+    probe: Option<&DensifyConfig>,
 ) -> Result<TrackResult> {
     check_frame(intr, color, depth)?;
     let mut opt =
@@ -131,23 +178,29 @@ pub fn track_adam(
         initial_loss: 0.0,
         pixels: 0,
         iterations: 0,
+        new_content: None,
         times: TrackTimes::default(),
     };
     let mut lap = Timer::start();
     let mut times = TrackTimes::default();
+    let mut kept = KeptRender::new(probe);
     for it in 0..cfg.iterations {
-        let (loss, pixels, grads, saved) = loss_and_grads(
+        let (loss, pixels, grads, saved, out) = loss_and_grads(
             rast, map, intr, &pose, color, depth, cfg, &mut lap, &mut times,
         )?;
         if it == 0 {
             best.initial_loss = loss;
         }
         best.iterations = it + 1;
-        if pixels > 0 && loss < best.loss {
+        let better = pixels > 0 && loss < best.loss;
+        if better {
             best.loss = loss;
             best.pixels = pixels;
             best.pose_cw = pose;
         }
+        // The first render is that of `init_cw`, the pose kept until a
+        // better one (so also when no pose has pixels).
+        kept.offer(rast, out, better || it == 0);
         if it + 1 == cfg.iterations {
             break; // the last step would never be evaluated
         }
@@ -171,6 +224,8 @@ pub fn track_adam(
         pose = opt.step(&pose, &gp)?;
         lap.lap(&mut times.optimiser);
     }
+    best.new_content = kept.share(rast, depth);
+    lap.lap(&mut times.loss);
     best.times = times;
     if best.pixels == 0 {
         best.loss = best.initial_loss;
@@ -375,6 +430,8 @@ fn damped_step(ne: &Normal, lambda: f64) -> Option<[f64; 6]> {
 /// `cfg.gn_rejections` rejections in a row, or after `cfg.iterations`
 /// renders. Forward renders only: no backward pass. Returns the kept pose (the lowest loss seen with
 /// a non-empty mask), with the same conventions as [`track_adam`].
+/// `probe`: as for [`track`].
+#[allow(clippy::too_many_arguments)]
 pub fn track_gauss_newton(
     rast: &mut Rasterizer,
     map: &GaussianMap,
@@ -383,6 +440,7 @@ pub fn track_gauss_newton(
     depth: &Image,
     init_cw: &Pose,
     cfg: &TrackingConfig,
+    probe: Option<&DensifyConfig>,
 ) -> Result<TrackResult> {
     check_frame(intr, color, depth)?;
     let mut lap = Timer::start();
@@ -395,17 +453,19 @@ pub fn track_gauss_newton(
             _ => return Err(Error::internal("tracking render lacks a requested output")),
         };
         let ne = normal_equations(intr, rc, rd, rs, color, depth, cfg);
-        rast.recycle(out);
         lap.lap(&mut times.loss);
-        Ok::<Normal, crate::Error>(ne)
+        Ok::<_, crate::Error>((ne, out))
     };
-    let mut ne = eval(rast, init_cw, &mut lap, &mut times)?;
+    let mut kept = KeptRender::new(probe);
+    let (mut ne, out) = eval(rast, init_cw, &mut lap, &mut times)?;
+    kept.offer(rast, out, true);
     let mut best = TrackResult {
         pose_cw: *init_cw,
         loss: ne.loss,
         initial_loss: ne.loss,
         pixels: ne.pixels,
         iterations: 1,
+        new_content: None,
         times: TrackTimes::default(),
     };
     let mut lambda = cfg.gn_damping;
@@ -418,9 +478,11 @@ pub fn track_gauss_newton(
         };
         let pose = Pose::exp(&delta).compose(&best.pose_cw);
         lap.lap(&mut times.optimiser);
-        let cand = eval(rast, &pose, &mut lap, &mut times)?;
+        let (cand, out) = eval(rast, &pose, &mut lap, &mut times)?;
         best.iterations += 1;
-        if cand.pixels > 0 && cand.loss < best.loss {
+        let better = cand.pixels > 0 && cand.loss < best.loss;
+        kept.offer(rast, out, better);
+        if better {
             best.pose_cw = pose;
             best.loss = cand.loss;
             best.pixels = cand.pixels;
@@ -438,6 +500,8 @@ pub fn track_gauss_newton(
         }
     }
     lap.lap(&mut times.optimiser);
+    best.new_content = kept.share(rast, depth);
+    lap.lap(&mut times.loss);
     best.times = times;
     if best.pixels == 0 {
         best.loss = best.initial_loss;

@@ -7,7 +7,8 @@ use vcs_slam::img::Image;
 use vcs_slam::map::gaussians::SeedOptions;
 use vcs_slam::map::{GaussianMap, ScaleKind};
 use vcs_slam::render::{RenderRequest, render};
-use vcs_slam::slam::densify::densify_mask;
+use vcs_slam::slam::config::DensifyConfig;
+use vcs_slam::slam::densify::{densify_mask, new_content_fraction};
 
 const W: usize = 48;
 const H: usize = 36;
@@ -117,6 +118,11 @@ fn adds_exactly_where_the_rule_says() {
         .unwrap();
     assert_eq!(added, mask.iter().filter(|&&m| m).count());
     assert_eq!(map.len(), before + added);
+    // The mapping trigger's measure is the same rule's share of the frame
+    // (here the unmapped quarter, the near object and the border band).
+    let share = new_content_fraction(&s, &d, &obs, &DensifyConfig::default());
+    assert_eq!(share, added as f64 / (W * H) as f64);
+    assert!(share > 0.15 && share < 0.3, "{share}");
     let first = (0..W * H).find(|&p| mask[p]).unwrap();
     let (x, y) = ((first % W) as f32, (first / W) as f32);
     let z = obs.data[first];

@@ -280,3 +280,68 @@ fn share_new_content_acts_only_on_rounds_with_much_new_content() {
     let (u_off, _) = run(&["mapping.current_share=0", "mapping.share_new_content=false"]);
     same_map_bits(&u_on, &u_off);
 }
+
+/// `mapping.new_content_trigger`: on fast motion (~17 cm and 6° a frame on
+/// the box room) a frame whose tracked pose sees more new content than the
+/// trigger is mapped before `every` frames have passed, and its
+/// densification adds exactly the share the tracker measured (same map, same
+/// pose, same rule). On slow motion nothing triggers, and the run has the
+/// bits of the fixed interval.
+#[test]
+fn new_content_trigger_maps_when_the_view_is_new() {
+    let intr = intrinsics(48, 36);
+    let px = (intr.width * intr.height) as f64;
+    let run = |step: usize, sets: &[&str]| {
+        let mut all: Vec<String> = [
+            "tracking.iterations=6",
+            "mapping.iterations=6",
+            "mapping.first_iterations=6",
+            "mapping.every=4",
+            "seed=4",
+        ]
+        .iter()
+        .chain(sets)
+        .map(|s| s.to_string())
+        .collect();
+        all.sort();
+        let cfg = SlamConfig::resolve(None, None, &all).unwrap();
+        let mut sys = System::new(cfg, intr, CLASSES).unwrap();
+        let mut rows = Vec::new();
+        for i in 0..6 {
+            let r = sys
+                .process(&frame(i, &intr, &trajectory(step * i)))
+                .unwrap();
+            let fresh = r.tracking.and_then(|t| t.new_content);
+            rows.push((i, r.mapping.is_some(), fresh, r.added));
+        }
+        (sys.trajectory_cw().to_vec(), sys.map().clone(), rows)
+    };
+    let (_, _, fast) = run(15, &["mapping.new_content_trigger=0.15"]);
+    let mut last = 0;
+    for &(i, mapped, fresh, added) in &fast[1..] {
+        let fresh = fresh.expect("the trigger asks the tracker for the share");
+        assert_eq!(mapped, i - last >= 4 || fresh >= 0.15, "{fast:?}");
+        if mapped {
+            assert_eq!(added as f64 / px, fresh, "{fast:?}");
+            last = i;
+        }
+    }
+    assert!(
+        fast.iter().any(|&(i, m, ..)| m && i % 4 != 0),
+        "nothing triggered: {fast:?}"
+    );
+    let (t_on, m_on, slow) = run(1, &["mapping.new_content_trigger=0.5"]);
+    let (t_off, m_off, fixed) = run(1, &["mapping.new_content_trigger=0"]);
+    assert!(
+        slow[1..].iter().all(|r| r.2.is_some_and(|f| f < 0.5)),
+        "{slow:?}"
+    );
+    assert!(fixed.iter().all(|r| r.2.is_none()));
+    let when = |rows: &[(usize, bool, Option<f64>, usize)]| {
+        rows.iter().filter(|r| r.1).map(|r| r.0).collect::<Vec<_>>()
+    };
+    assert_eq!(when(&slow), [0, 4]);
+    assert_eq!(when(&fixed), [0, 4]);
+    assert_eq!(t_on, t_off);
+    same_map_bits(&m_on, &m_off);
+}

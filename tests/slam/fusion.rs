@@ -4,9 +4,10 @@
 //!
 //! The box room's cube (class 7) is labelled 3 in frame 0 and, depending on
 //! the case, correctly or alternately in later frames. With the default
-//! schedule (mapping every 8 frames, keyframes every 5, 45 iterations a
-//! round with a quarter on the current frame, 150 on frame 0) 41 frames give
-//! 6 mapping rounds (frames 0, 8, …, 40). Measured with the defaults
+//! mapping rounds (45 iterations with a quarter on the current frame, 150 on
+//! frame 0; keyframes every 5) on the paper's fixed interval of 8 frames
+//! (pinned here: the test is about fusion over rounds, not about when they
+//! happen) 41 frames give 6 mapping rounds (frames 0, 8, …, 40). Measured with the defaults
 //! (lr_semantics 0.025, label_logit 1): the cube's interior is right on 40 /
 //! 79 / 98 / 99 % after rounds 3–6 when later labels are consistent (with 60
 //! uniform iterations a round: 44 / 98 / 100 / 99 %), on ≤ 10 % when they
@@ -30,7 +31,11 @@ const FRAMES: usize = 41;
 /// `config`: a config file (default settings without).
 fn cube_share(right: fn(usize) -> bool, config: Option<&str>) -> Vec<f64> {
     let intr = intrinsics(48, 36);
-    let cfg = SlamConfig::resolve(config.map(std::path::Path::new), None, &[]).unwrap();
+    let fixed = [
+        "mapping.every=8".to_string(),
+        "mapping.new_content_trigger=0".to_string(),
+    ];
+    let cfg = SlamConfig::resolve(config.map(std::path::Path::new), None, &fixed).unwrap();
     let mut sys = System::new(cfg, intr, CLASSES).unwrap();
     let clean = frame(0, &intr, &trajectory(0)).eval_labels.unwrap();
     let (w, h) = (clean.width, clean.height);

@@ -289,26 +289,46 @@ fn max_gaussians_bounds_the_map_and_says_so() {
 /// read back, continued for 3 more; the same bits as 7 frames in one go.
 #[test]
 fn system_from_checkpoint_continues_with_the_same_bits() {
+    // A fixed interval, then the new-content trigger (which reads the
+    // latest mapped frame from the state) firing between fixed frames.
+    let fixed = continue_from_checkpoint(1, &["mapping.every=3", "mapping.new_content_trigger=0"]);
+    assert_eq!(fixed, [0, 3, 6]);
+    // Fast motion (~17 cm and 6° a frame).
+    let adaptive =
+        continue_from_checkpoint(15, &["mapping.every=5", "mapping.new_content_trigger=0.1"]);
+    assert!(
+        adaptive.iter().any(|&t| t % 5 != 0),
+        "the trigger never fired: mapped {adaptive:?}"
+    );
+}
+
+/// Runs [`system_from_checkpoint_continues_with_the_same_bits`] with the
+/// config overrides `sets` on the box room's trajectory sampled every
+/// `step` poses; returns the frames the full run mapped.
+fn continue_from_checkpoint(step: usize, sets: &[&str]) -> Vec<usize> {
     use vcs_slam::slam::checkpoint::RunProgress;
     use vcs_slam::slam::{SlamConfig, System};
     let intr = slam_common::intrinsics(40, 30);
-    let cfg = SlamConfig::resolve(
-        None,
-        None,
-        &[
-            "tracking.iterations=6".into(),
-            "mapping.iterations=5".into(),
-            "mapping.first_iterations=10".into(),
-            "mapping.every=3".into(),
-            "mapping.keyframe_every=2".into(),
-            "seed=3".into(),
-        ],
-    )
-    .unwrap();
-    let frame = |i| slam_common::frame(i, &intr, &slam_common::trajectory(i));
+    let mut all: Vec<String> = [
+        "tracking.iterations=6",
+        "mapping.iterations=5",
+        "mapping.first_iterations=10",
+        "mapping.keyframe_every=2",
+        "seed=3",
+    ]
+    .iter()
+    .chain(sets)
+    .map(|s| s.to_string())
+    .collect();
+    all.sort();
+    let cfg = SlamConfig::resolve(None, None, &all).unwrap();
+    let frame = |i| slam_common::frame(i, &intr, &slam_common::trajectory(step * i));
     let mut a = System::new(cfg.clone(), intr, slam_common::CLASSES).unwrap();
+    let mut mapped = Vec::new();
     for i in 0..7 {
-        a.process(&frame(i)).unwrap();
+        if a.process(&frame(i)).unwrap().mapping.is_some() {
+            mapped.push(i);
+        }
     }
     a.finish().unwrap();
 
@@ -316,7 +336,10 @@ fn system_from_checkpoint_continues_with_the_same_bits() {
     for i in 0..4 {
         b.process(&frame(i)).unwrap();
     }
-    let dir = tmp("sysckpt");
+    let dir = tmp(&format!(
+        "sysckpt{}",
+        sets.join("_").replace(['.', '='], "")
+    ));
     let prog = RunProgress {
         frames_total: 7,
         next_frame: 4,
@@ -364,6 +387,7 @@ fn system_from_checkpoint_continues_with_the_same_bits() {
     );
     assert_eq!(ck.system.map, *b.map());
     assert_eq!(ck.system.rng, b.rng_state());
+    assert_eq!(ck.system.last_mapped, b.last_mapped());
     let mut c = System::from_state(ck.config, ck.intrinsics, ck.system).unwrap();
     drop(b);
     for i in 4..7 {
@@ -383,7 +407,9 @@ fn system_from_checkpoint_continues_with_the_same_bits() {
             .collect::<Vec<_>>()
     };
     assert_eq!(bits(&a), bits(&c));
+    assert_eq!(a.last_mapped(), c.last_mapped());
     let _ = std::fs::remove_dir_all(&dir);
+    mapped
 }
 
 #[test]

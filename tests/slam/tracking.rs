@@ -32,7 +32,17 @@ fn track_from_identity(
     let (obs, _) = render(map, intr, gt_cw, &RenderRequest::TRACKING).unwrap();
     let (color, depth) = (obs.color.unwrap(), obs.depth.unwrap());
     let mut rast = Rasterizer::default();
-    let tr = track(&mut rast, map, intr, &color, &depth, &Pose::IDENTITY, cfg).unwrap();
+    let tr = track(
+        &mut rast,
+        map,
+        intr,
+        &color,
+        &depth,
+        &Pose::IDENTITY,
+        cfg,
+        None,
+    )
+    .unwrap();
     let (t, r) = err(&tr.pose_cw, gt_cw);
     (tr, t, r)
 }
