@@ -250,18 +250,14 @@ fn new_content_raises_the_share_and_the_iterations() {
 fn share_new_content_acts_only_on_rounds_with_much_new_content() {
     let intr = intrinsics(48, 36);
     let run = |sets: &[&str]| {
-        let mut all: Vec<String> = [
+        let base = [
             "tracking.iterations=6",
             "mapping.iterations=6",
             "mapping.first_iterations=6",
             "mapping.every=2",
-        ]
-        .iter()
-        .chain(sets)
-        .map(|s| s.to_string())
-        .collect();
-        all.push("seed=4".into());
-        let cfg = SlamConfig::resolve(None, None, &all).unwrap();
+            "seed=4",
+        ];
+        let cfg = overridden(&base, sets);
         let mut sys = System::new(cfg, intr, CLASSES).unwrap();
         let mut most = 0.0f64;
         for i in 0..5 {
@@ -292,19 +288,14 @@ fn new_content_trigger_maps_when_the_view_is_new() {
     let intr = intrinsics(48, 36);
     let px = (intr.width * intr.height) as f64;
     let run = |step: usize, sets: &[&str]| {
-        let mut all: Vec<String> = [
+        let base = [
             "tracking.iterations=6",
             "mapping.iterations=6",
             "mapping.first_iterations=6",
             "mapping.every=4",
             "seed=4",
-        ]
-        .iter()
-        .chain(sets)
-        .map(|s| s.to_string())
-        .collect();
-        all.sort();
-        let cfg = SlamConfig::resolve(None, None, &all).unwrap();
+        ];
+        let cfg = overridden(&base, sets);
         let mut sys = System::new(cfg, intr, CLASSES).unwrap();
         let mut rows = Vec::new();
         for i in 0..6 {

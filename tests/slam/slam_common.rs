@@ -10,6 +10,13 @@ use vcs_slam::img::{Image, LabelMap};
 
 pub const CLASSES: usize = 8;
 
+/// The default config with the overrides `base`, then `sets` (a later
+/// override of the same key wins).
+pub fn overridden(base: &[&str], sets: &[&str]) -> vcs_slam::slam::SlamConfig {
+    let all: Vec<String> = base.iter().chain(sets).map(|s| s.to_string()).collect();
+    vcs_slam::slam::SlamConfig::resolve(None, None, &all).unwrap()
+}
+
 /// Room interior [-2, 2] × [-1.5, 1.5] × [-1, 4] and a cube [-0.6, 0.2] × [0.3, 1.1] × [1.8, 2.6].
 fn hit(o: DVec3, d: DVec3) -> Option<(f64, DVec3, u16)> {
     let mut best: Option<(f64, DVec3, u16)> = None;

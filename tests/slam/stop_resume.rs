@@ -306,22 +306,17 @@ fn system_from_checkpoint_continues_with_the_same_bits() {
 /// config overrides `sets` on the box room's trajectory sampled every
 /// `step` poses; returns the frames the full run mapped.
 fn continue_from_checkpoint(step: usize, sets: &[&str]) -> Vec<usize> {
+    use vcs_slam::slam::System;
     use vcs_slam::slam::checkpoint::RunProgress;
-    use vcs_slam::slam::{SlamConfig, System};
     let intr = slam_common::intrinsics(40, 30);
-    let mut all: Vec<String> = [
+    let base = [
         "tracking.iterations=6",
         "mapping.iterations=5",
         "mapping.first_iterations=10",
         "mapping.keyframe_every=2",
         "seed=3",
-    ]
-    .iter()
-    .chain(sets)
-    .map(|s| s.to_string())
-    .collect();
-    all.sort();
-    let cfg = SlamConfig::resolve(None, None, &all).unwrap();
+    ];
+    let cfg = slam_common::overridden(&base, sets);
     let frame = |i| slam_common::frame(i, &intr, &slam_common::trajectory(step * i));
     let mut a = System::new(cfg.clone(), intr, slam_common::CLASSES).unwrap();
     let mut mapped = Vec::new();
