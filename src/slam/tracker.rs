@@ -111,14 +111,18 @@ impl<'a> KeptRender<'a> {
 
     /// The new-content share of the kept render ([`new_content_fraction`]
     /// against the sensor `depth`); its buffers go back to `rast`.
-    fn share(self, rast: &mut Rasterizer, depth: &Image) -> Option<f64> {
-        let (dc, out) = (self.probe?, self.out?);
+    /// `None` without a probe; the tracking renders always hold depth and
+    /// silhouette, so a missing one is an internal error, not a share of 0.
+    fn share(self, rast: &mut Rasterizer, depth: &Image) -> Result<Option<f64>> {
+        let (Some(dc), Some(out)) = (self.probe, self.out) else {
+            return Ok(None);
+        };
         let share = match (&out.depth, &out.silhouette) {
-            (Some(d), Some(s)) => Some(new_content_fraction(s, d, depth, dc)),
-            _ => None,
+            (Some(d), Some(s)) => new_content_fraction(s, d, depth, dc),
+            _ => return Err(Error::internal("tracking render lacks a requested output")),
         };
         rast.recycle(out);
-        share
+        Ok(Some(share))
     }
 }
 
@@ -224,7 +228,7 @@ pub fn track_adam(
         pose = opt.step(&pose, &gp)?;
         lap.lap(&mut times.optimiser);
     }
-    best.new_content = kept.share(rast, depth);
+    best.new_content = kept.share(rast, depth)?;
     lap.lap(&mut times.loss);
     best.times = times;
     if best.pixels == 0 {
@@ -500,7 +504,7 @@ pub fn track_gauss_newton(
         }
     }
     lap.lap(&mut times.optimiser);
-    best.new_content = kept.share(rast, depth);
+    best.new_content = kept.share(rast, depth)?;
     lap.lap(&mut times.loss);
     best.times = times;
     if best.pixels == 0 {
