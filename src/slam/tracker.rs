@@ -295,17 +295,22 @@ fn normal_equations(
     color: &Image,
     depth: &Image,
     cfg: &TrackingConfig,
+    pixel_loss: &mut Vec<f64>,
 ) -> Normal {
     use rayon::prelude::*;
     let (w, h) = (intr.width, intr.height);
+    pixel_loss.clear();
+    pixel_loss.resize(w * h, f64::NAN);
     let thr = cfg.silhouette_threshold;
     let (d, s, o) = (rd.plane(0), rs.plane(0), depth.plane(0));
     let (wd, wc) = (cfg.weight_depth, cfg.weight_color);
     let inside = |p: usize| o[p] > 0.0 && s[p] > thr;
-    let chunks: Vec<Normal> = (0..h.div_ceil(NE_ROWS))
-        .into_par_iter()
-        .map(|c| {
+    let chunks: Vec<Normal> = pixel_loss
+        .par_chunks_mut(NE_ROWS * w)
+        .enumerate()
+        .map(|(c, lp)| {
             let mut ne = Normal::default();
+            let p0 = c * NE_ROWS * w;
             for y in c * NE_ROWS..((c + 1) * NE_ROWS).min(h) {
                 for x in 0..w {
                     let p = y * w + x;
@@ -319,6 +324,7 @@ fn normal_equations(
                         std::array::from_fn(|k| (rc.plane(k)[p] - color.plane(k)[p]) as f64);
                     l += wc * r_c.iter().map(|r| r.abs()).sum::<f64>();
                     ne.loss += l;
+                    lp[p - p0] = l;
                     if x == 0 || y == 0 || x + 1 == w || y + 1 == h {
                         continue;
                     }
@@ -349,6 +355,26 @@ fn normal_equations(
     let mut total = Normal::default();
     chunks.iter().for_each(|c| total.add(c));
     total
+}
+
+/// Whether the per-pixel tracking losses `cand` (of a candidate pose) sum
+/// to less than `kept` (of the kept pose) over the pixels both masks hold
+/// (NaN marks a pixel outside a mask; `false` when none is shared). Summing
+/// over each pose's own mask instead would reward a step for the pixels it
+/// pushes out of the mask: near the edge of the map, where the mask shrinks
+/// as the camera leaves the mapped region, that is a bias of the same order
+/// as a step's real gain. Summed in pixel order (the same bits for any
+/// thread count).
+fn lower_on_common(kept: &[f64], cand: &[f64]) -> bool {
+    let (mut a, mut b, mut n) = (0.0f64, 0.0f64, 0usize);
+    for (&k, &c) in kept.iter().zip(cand) {
+        if !k.is_nan() && !c.is_nan() {
+            a += k;
+            b += c;
+            n += 1;
+        }
+    }
+    n > 0 && b < a
 }
 
 /// `∂v/∂δ` (δ = `[ρ, φ]`, `T_cw ← exp(δ)·T_cw`) of an image value `v` at
@@ -428,12 +454,14 @@ fn damped_step(ne: &Normal, lambda: f64) -> Option<[f64; 6]> {
 /// Tracks one frame by damped Gauss–Newton (Levenberg–Marquardt) on the
 /// tracking loss of [`track_adam`], L1 by IRLS: each render gives the loss
 /// and the normal equations ([`normal_equations`]); a step is kept only
-/// when the loss at the new pose is lower (the damping then falls tenfold,
-/// else it rises tenfold and the step is retried from the kept pose). Stops
-/// when an accepted step is shorter than `cfg.gn_tolerance`, after
+/// when the loss at the new pose is lower over the pixels that both poses'
+/// masks hold ([`lower_on_common`]; the damping then falls tenfold, else it
+/// rises tenfold and the step is retried from the kept pose). Stops when an
+/// accepted step is shorter than `cfg.gn_tolerance`, after
 /// `cfg.gn_rejections` rejections in a row, or after `cfg.iterations`
-/// renders. Forward renders only: no backward pass. Returns the kept pose (the lowest loss seen with
-/// a non-empty mask), with the same conventions as [`track_adam`].
+/// renders. Forward renders only: no backward pass. Returns the kept pose
+/// (the last accepted one), with the same conventions as [`track_adam`];
+/// its `loss` is the sum over its own mask.
 /// `probe`: as for [`track`].
 #[allow(clippy::too_many_arguments)]
 pub fn track_gauss_newton(
@@ -449,19 +477,25 @@ pub fn track_gauss_newton(
     check_frame(intr, color, depth)?;
     let mut lap = Timer::start();
     let mut times = TrackTimes::default();
-    let eval = |rast: &mut Rasterizer, pose: &Pose, lap: &mut Timer, times: &mut TrackTimes| {
+    let eval = |rast: &mut Rasterizer,
+                pose: &Pose,
+                pixel_loss: &mut Vec<f64>,
+                lap: &mut Timer,
+                times: &mut TrackTimes| {
         let out = rast.render_images(map, intr, pose, &RenderRequest::TRACKING)?;
         lap.lap(&mut times.render);
         let (rc, rd, rs) = match (&out.color, &out.depth, &out.silhouette) {
             (Some(c), Some(d), Some(s)) => (c, d, s),
             _ => return Err(Error::internal("tracking render lacks a requested output")),
         };
-        let ne = normal_equations(intr, rc, rd, rs, color, depth, cfg);
+        let ne = normal_equations(intr, rc, rd, rs, color, depth, cfg, pixel_loss);
         lap.lap(&mut times.loss);
         Ok::<_, crate::Error>((ne, out))
     };
     let mut kept = KeptRender::new(probe);
-    let (mut ne, out) = eval(rast, init_cw, &mut lap, &mut times)?;
+    // Per-pixel losses of the kept pose and of the candidate.
+    let (mut kept_loss, mut cand_loss) = (Vec::new(), Vec::new());
+    let (mut ne, out) = eval(rast, init_cw, &mut kept_loss, &mut lap, &mut times)?;
     kept.offer(rast, out, true);
     let mut best = TrackResult {
         pose_cw: *init_cw,
@@ -482,15 +516,16 @@ pub fn track_gauss_newton(
         };
         let pose = Pose::exp(&delta).compose(&best.pose_cw);
         lap.lap(&mut times.optimiser);
-        let (cand, out) = eval(rast, &pose, &mut lap, &mut times)?;
+        let (cand, out) = eval(rast, &pose, &mut cand_loss, &mut lap, &mut times)?;
         best.iterations += 1;
-        let better = cand.pixels > 0 && cand.loss < best.loss;
+        let better = cand.pixels > 0 && lower_on_common(&kept_loss, &cand_loss);
         kept.offer(rast, out, better);
         if better {
             best.pose_cw = pose;
             best.loss = cand.loss;
             best.pixels = cand.pixels;
             ne = cand;
+            std::mem::swap(&mut kept_loss, &mut cand_loss);
             lambda = (lambda * 0.1).max(1e-9);
             rejected = 0;
             let len = delta[..3].iter().map(|v| v * v).sum::<f64>().sqrt()
@@ -558,6 +593,24 @@ mod gauss_newton_tests {
     /// The fixed-surface pose Jacobian against central finite differences of
     /// the exact depth and colour of a tilted, textured plane, per tangent
     /// direction, at pixels across the image.
+    /// A candidate that drops a high-loss pixel from its mask has the lower
+    /// own-mask sum but is worse where both poses see the map; it is judged
+    /// on the shared pixels only, and an empty intersection is never better.
+    #[test]
+    fn steps_are_judged_on_the_pixels_both_masks_hold() {
+        let nan = f64::NAN;
+        let kept = [1.0, 1.0, 5.0, nan];
+        let cand = [1.5, 1.0, nan, 0.1];
+        let own = |v: &[f64]| v.iter().filter(|x| !x.is_nan()).sum::<f64>();
+        assert!(own(&cand) < own(&kept));
+        assert!(!lower_on_common(&kept, &cand));
+        let cand = [0.5, 1.0, nan, 9.0];
+        assert!(lower_on_common(&kept, &cand));
+        // Equal on the shared pixels: not lower.
+        assert!(!lower_on_common(&[1.0, nan], &[1.0, 0.0]));
+        assert!(!lower_on_common(&[1.0, nan], &[nan, 0.0]));
+    }
+
     #[test]
     fn pixel_jacobian_matches_finite_differences() {
         let intr = Intrinsics::new(220.0, 210.0, 159.5, 119.5, 320, 240).unwrap();
