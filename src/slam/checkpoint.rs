@@ -37,8 +37,9 @@ pub const TEMP_FILE: &str = "checkpoint.safetensors.tmp";
 /// Value of the `format` metadata key.
 pub const FORMAT: &str = "vcs-slam checkpoint";
 /// Layout version; a reader rejects any other.
-/// (2: adds `last_mapped`, which the new-content mapping trigger reads.)
-pub const VERSION: u32 = 2;
+/// (2: adds `last_mapped`, which the new-content mapping trigger reads;
+/// 3: adds `residual_reference`, which the residual trigger reads.)
+pub const VERSION: u32 = 3;
 
 /// The run driver's progress: which frames were read and what they gave.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -338,6 +339,14 @@ pub fn write(dir: &Path, sys: &System, progress: &RunProgress) -> Result<(PathBu
         vec![nr, 16],
         Cow::Owned(le_f64(&rec).into_owned()),
     );
+    // NaN: no reference yet (a reference is a finite loss ≥ 0).
+    let reference = [sys.residual_reference().unwrap_or(f64::NAN)];
+    t.add(
+        "residual_reference",
+        Dtype::F64,
+        vec![1],
+        Cow::Owned(le_f64(&reference).into_owned()),
+    );
     let secs = [p.io_seconds, p.wall_seconds];
     t.add(
         "run.seconds",
@@ -456,6 +465,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
         int("next_frame")?,
         int("last_mapped")?,
     );
+
     let skipped: Vec<SkippedFrame> =
         serde_json::from_str::<Vec<serde_json::Value>>(get("skipped")?)
             .map_err(|e| bad(format!("metadata `skipped`: {e}")))?
@@ -599,6 +609,16 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
         stream: pos[0],
         word_pos: pos[1] as u128 | ((pos[2] as u128) << 64),
     };
+    let reference = f64s(&tensor("residual_reference", Dtype::F64, &[1])?)[0];
+    let residual_reference = match reference {
+        r if r.is_nan() => None,
+        r if r.is_finite() && r >= 0.0 => Some(r),
+        r => {
+            return Err(bad(format!(
+                "residual reference {r} is not a finite loss >= 0"
+            )));
+        }
+    };
     let scene_radius = f32s(&tensor("scene_radius", Dtype::F32, &[1])?)[0];
     if !scene_radius.is_finite() || scene_radius < 0.0 {
         return Err(bad(format!(
@@ -678,6 +698,7 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
             timing,
             pending,
             last_mapped,
+            residual_reference,
         },
         progress: RunProgress {
             frames_total,

@@ -196,6 +196,19 @@ pub struct MappingConfig {
     /// 12 frames (at most ~25 %), fast handheld motion does within ~8. Ignored
     /// while `map.max_gaussians` leaves no room.
     pub new_content_trigger: f64,
+    /// Ratio `r` > 1 (0 = off): a tracked frame whose mean tracking loss per
+    /// masked pixel reaches `r` times that of the first frame tracked after
+    /// the latest mapped frame is a mapping frame (before `every` frames have
+    /// passed): the map no longer explains the view it is tracked against,
+    /// the keyframe rule of direct odometry (DSO: a new keyframe once the
+    /// residual doubles). Default 0 (off). Measured at that rule's ratio of 2
+    /// on four fast handheld scenes × two mapping seeds (`docs/BENCHMARKS.md`,
+    /// "Fast handheld motion"): the largest frame error falls on all four, the
+    /// ATE on two (`room0_fast`, `kitchen_fast`) but rises on `bedroom_fast`,
+    /// and on the static `kitchen` it fires at frame 10 (ATE 0.645 → 0.682
+    /// cm over 150 frames); `room0` never reaches it in 300 frames. With both
+    /// triggers 0 the schedule is fixed: every `every`-th frame.
+    pub residual_trigger: f64,
     /// Optimisation iterations per mapping round. Default 45 with
     /// `current_share` 0.25 (the fast schedule; SplaTAM / the faithful
     /// config: 60, uniform), chosen by measurement on four scenes
@@ -260,6 +273,7 @@ impl Default for MappingConfig {
         Self {
             every: 12,
             new_content_trigger: 0.35,
+            residual_trigger: 0.0,
             iterations: 45,
             first_iterations: 150,
             window: 24,
@@ -655,6 +669,13 @@ impl SlamConfig {
         unit("mapping.ssim_weight", m.ssim_weight)?;
         unit("mapping.current_share", m.current_share)?;
         unit("mapping.new_content_trigger", m.new_content_trigger)?;
+        let r = m.residual_trigger;
+        if !(r == 0.0 || r > 1.0) || !r.is_finite() {
+            return Err(Error::config(
+                "mapping.residual_trigger",
+                format!("{r} must be 0 (off) or a finite ratio > 1"),
+            ));
+        }
         pos("mapping.adam_eps", m.adam_eps)?;
         unit(
             "densify.silhouette_threshold",
@@ -719,6 +740,7 @@ mod tests {
         assert_eq!(c.mapping.new_content_trigger, 0.35);
         assert_eq!(c.mapping.iterations, 45);
         assert_eq!(c.mapping.current_share, 0.25);
+        assert_eq!(c.mapping.residual_trigger, 0.0);
         assert_eq!(c.mapping.first_iterations, 150);
         assert_eq!(c.tracking.optimizer, TrackOptimizer::GaussNewton);
         assert_eq!(c.mapping.window, 24);

@@ -93,6 +93,9 @@ pub struct System {
     pending: Option<Keyframe>,
     /// Sequence position of the latest mapped frame (the seeding one at first).
     last_mapped: usize,
+    /// Mean tracking loss per masked pixel of the first frame tracked after
+    /// `last_mapped` (`mapping.residual_trigger`); `None` until that frame.
+    residual_reference: Option<f64>,
     /// Renders for tracking, densification and mapping, reusing its
     /// buffers from frame to frame.
     rasterizer: Rasterizer,
@@ -120,6 +123,9 @@ pub struct SystemState {
     pub pending: Option<Keyframe>,
     /// Sequence position of the latest mapped frame (0 before any).
     pub last_mapped: usize,
+    /// Mean tracking loss per masked pixel of the first frame tracked after
+    /// `last_mapped`, the residual trigger's reference (`None` before it).
+    pub residual_reference: Option<f64>,
 }
 
 /// The exact position of a ChaCha8 generator.
@@ -167,6 +173,7 @@ impl System {
             timing: Timing::default(),
             pending: None,
             last_mapped: 0,
+            residual_reference: None,
             rasterizer,
             limited_from: None,
         })
@@ -189,6 +196,7 @@ impl System {
             timing: self.timing,
             pending: self.pending.clone(),
             last_mapped: self.last_mapped,
+            residual_reference: self.residual_reference,
         }
     }
 
@@ -246,6 +254,16 @@ impl System {
             ));
         }
         sys.last_mapped = state.last_mapped;
+        if let Some(r) = state
+            .residual_reference
+            .filter(|r| !r.is_finite() || *r < 0.0)
+        {
+            return Err(Error::invalid(
+                "system state",
+                format!("residual reference {r} is not a finite loss >= 0"),
+            ));
+        }
+        sys.residual_reference = state.residual_reference;
         Ok(sys)
     }
 
@@ -257,6 +275,12 @@ impl System {
     /// Sequence position of the latest mapped frame (0 before any).
     pub fn last_mapped(&self) -> usize {
         self.last_mapped
+    }
+
+    /// The residual trigger's reference: mean tracking loss per masked pixel
+    /// of the first frame tracked after the latest mapped one.
+    pub fn residual_reference(&self) -> Option<f64> {
+        self.residual_reference
     }
 
     /// The exact position of the mapping-frame sampler.
@@ -465,9 +489,19 @@ impl System {
             depth: frame.depth.clone(),
             labels: labels.cloned(),
         };
-        let mapped = seeding || self.mapping_due(t, res.tracking.as_ref());
+        let residual = res
+            .tracking
+            .as_ref()
+            .filter(|tr| tr.pixels > 0)
+            .map(|tr| tr.loss / tr.pixels as f64);
+        let mapped = seeding || self.mapping_due(t, res.tracking.as_ref(), residual);
         if mapped {
             self.last_mapped = t;
+            self.residual_reference = None;
+        } else if self.residual_reference.is_none() {
+            self.residual_reference = residual;
+        }
+        if mapped {
             let (added, stats, pruned) = self.map_at(&current, !seeding)?;
             if !seeding {
                 res.added = added;
@@ -496,19 +530,26 @@ impl System {
         Ok(res)
     }
 
-    /// Whether tracked frame `t` is a mapping frame: every `every`-th frame,
-    /// or with `mapping.new_content_trigger` > 0, `every` frames after the
-    /// last mapped one or as soon as the tracked pose sees that share of new
-    /// content (while the map has room to grow).
-    fn mapping_due(&self, t: usize, tracked: Option<&TrackResult>) -> bool {
+    /// Whether tracked frame `t` is a mapping frame: every `every`-th frame
+    /// while both triggers are off; otherwise `every` frames after the last
+    /// mapped one, or as soon as the tracked pose sees
+    /// `mapping.new_content_trigger` of new content (while the map has room
+    /// to grow), or its mean loss per masked pixel (`residual`) reaches
+    /// `mapping.residual_trigger` times the reference.
+    fn mapping_due(&self, t: usize, tracked: Option<&TrackResult>, residual: Option<f64>) -> bool {
         let m = &self.cfg.mapping;
-        if m.new_content_trigger <= 0.0 {
+        if m.new_content_trigger <= 0.0 && m.residual_trigger <= 0.0 {
             return t % m.every == 0;
         }
         let max = self.cfg.map.max_gaussians;
         let room = max == 0 || self.map.len() < max;
         let fresh = tracked.and_then(|tr| tr.new_content).unwrap_or(0.0);
-        t.saturating_sub(self.last_mapped) >= m.every || (room && fresh >= m.new_content_trigger)
+        let content = m.new_content_trigger > 0.0 && room && fresh >= m.new_content_trigger;
+        let drift = match (m.residual_trigger > 0.0, residual, self.residual_reference) {
+            (true, Some(r), Some(r0)) => r >= m.residual_trigger * r0,
+            _ => false,
+        };
+        t.saturating_sub(self.last_mapped) >= m.every || content || drift
     }
 
     /// Densify at `current` (when `densify`), map over its keyframe window

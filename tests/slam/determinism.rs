@@ -293,6 +293,7 @@ fn new_content_trigger_maps_when_the_view_is_new() {
             "mapping.iterations=6",
             "mapping.first_iterations=6",
             "mapping.every=4",
+            "mapping.residual_trigger=0",
             "seed=4",
         ];
         let cfg = overridden(&base, sets);
@@ -335,4 +336,59 @@ fn new_content_trigger_maps_when_the_view_is_new() {
     assert_eq!(when(&fixed), [0, 4]);
     assert_eq!(t_on, t_off);
     same_map_bits(&m_on, &m_off);
+}
+
+/// `mapping.residual_trigger` (the new-content trigger off): every decision
+/// follows the rule — a tracked frame maps once `every` frames have passed
+/// or its mean loss per masked pixel reaches the ratio times that of the
+/// first frame tracked after the latest mapped one. The light halves from
+/// frame 7 on, so the map stops explaining the view: frame 7 maps, three
+/// frames before the fixed interval would; with the trigger off it does not.
+#[test]
+fn residual_trigger_maps_when_the_tracking_residual_grows() {
+    let intr = intrinsics(48, 36);
+    let run = |ratio: f64| {
+        let ratio = format!("mapping.residual_trigger={ratio}");
+        let sets = [
+            "tracking.iterations=6",
+            "mapping.iterations=6",
+            "mapping.first_iterations=6",
+            "mapping.every=5",
+            "mapping.new_content_trigger=0",
+            ratio.as_str(),
+            "seed=4",
+        ];
+        let cfg = overridden(&sets, &[]);
+        let mut sys = System::new(cfg, intr, CLASSES).unwrap();
+        (0..9)
+            .map(|i| {
+                let mut f = frame(i, &intr, &trajectory(3 * i));
+                if i >= 7 {
+                    f.color.data.iter_mut().for_each(|v| *v *= 0.5);
+                }
+                let r = sys.process(&f).unwrap();
+                let tr = r.tracking.as_ref();
+                let mean = tr
+                    .filter(|t| t.pixels > 0)
+                    .map(|t| t.loss / t.pixels as f64);
+                (i, r.mapping.is_some(), mean)
+            })
+            .collect::<Vec<_>>()
+    };
+    let rows = run(1.5);
+    let (mut last, mut reference) = (0, None);
+    for &(i, mapped, mean) in &rows[1..] {
+        let drift = matches!((mean, reference), (Some(m), Some(r0)) if m >= 1.5 * r0);
+        assert_eq!(mapped, i - last >= 5 || drift, "{rows:?}");
+        if mapped {
+            (last, reference) = (i, None);
+        } else if reference.is_none() {
+            reference = mean;
+        }
+    }
+    let when = |rows: &[(usize, bool, Option<f64>)]| {
+        rows.iter().filter(|r| r.1).map(|r| r.0).collect::<Vec<_>>()
+    };
+    assert_eq!(when(&rows), [0, 5, 7], "{rows:?}");
+    assert_eq!(when(&run(0.0)), [0, 5]);
 }

@@ -45,6 +45,8 @@ fn bad_configs() {
         ("semantic.edge_eps=0", "semantic.edge_eps"),
         ("semantic.sigma_vis=-1", "semantic.sigma_vis"),
         ("dataset.stride=0", "dataset.stride"),
+        ("mapping.residual_trigger=1.0", "mapping.residual_trigger"),
+        ("mapping.residual_trigger=-2", "mapping.residual_trigger"),
         (
             "dataset.intrinsics={fx=0.0,fy=1.0,cx=0.0,cy=0.0}",
             "dataset.intrinsics.fx",

@@ -34,6 +34,7 @@ fn cube_share(right: fn(usize) -> bool, config: Option<&str>) -> Vec<f64> {
     let fixed = [
         "mapping.every=8".to_string(),
         "mapping.new_content_trigger=0".to_string(),
+        "mapping.residual_trigger=0".to_string(),
     ];
     let cfg = SlamConfig::resolve(config.map(std::path::Path::new), None, &fixed).unwrap();
     let mut sys = System::new(cfg, intr, CLASSES).unwrap();

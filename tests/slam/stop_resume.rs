@@ -291,8 +291,29 @@ fn max_gaussians_bounds_the_map_and_says_so() {
 fn system_from_checkpoint_continues_with_the_same_bits() {
     // A fixed interval, then the new-content trigger (which reads the
     // latest mapped frame from the state) firing between fixed frames.
-    let fixed = continue_from_checkpoint(1, &["mapping.every=3", "mapping.new_content_trigger=0"]);
+    let fixed = continue_from_checkpoint(
+        1,
+        &[
+            "mapping.every=3",
+            "mapping.new_content_trigger=0",
+            "mapping.residual_trigger=0",
+        ],
+    );
     assert_eq!(fixed, [0, 3, 6]);
+    // The residual trigger alone (its reference is part of the state), at a
+    // ratio low enough to fire on slow motion.
+    let residual = continue_from_checkpoint(
+        1,
+        &[
+            "mapping.every=6",
+            "mapping.new_content_trigger=0",
+            "mapping.residual_trigger=1.001",
+        ],
+    );
+    assert!(
+        residual.iter().any(|&t| t % 6 != 0),
+        "the residual trigger never fired: mapped {residual:?}"
+    );
     // Fast motion (~17 cm and 6° a frame).
     let adaptive =
         continue_from_checkpoint(15, &["mapping.every=5", "mapping.new_content_trigger=0.1"]);
@@ -373,6 +394,11 @@ fn continue_from_checkpoint(step: usize, sets: &[&str]) -> Vec<usize> {
     checkpoint::write(&dir, &b, &prog).unwrap();
     let ck = checkpoint::read(&dir.join(checkpoint::FILE)).unwrap();
     assert_eq!(ck.config, cfg);
+    let bits = |r: Option<f64>| r.map(f64::to_bits);
+    assert_eq!(
+        bits(ck.system.residual_reference),
+        bits(b.residual_reference())
+    );
     assert_eq!(ck.progress.records.len(), 4);
     assert!(ck.progress.records[0].track_loss_before.is_nan());
     // Debug text: NaN fields compare equal there.
