@@ -87,7 +87,12 @@ impl Default for MapConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrackingConfig {
-    /// Pose-optimisation iterations per frame (renders evaluated).
+    /// Renders evaluated per frame. Adam: the step count (SplaTAM: 40; the
+    /// Adam configs set it). Gauss–Newton: a cap, since it stops at
+    /// convergence (3–10 renders on most frames); default 100, so a frame
+    /// far from its start pose still converges — the first tracked frame,
+    /// which has no velocity yet, took 88 renders on fast handheld motion in
+    /// the office (`docs/BENCHMARKS.md`, "Fast handheld motion").
     pub iterations: usize,
     /// SplaTAM's learning rate on the (unnormalised) rotation quaternion;
     /// the tangent-space rate used is twice this, in radians (see
@@ -155,7 +160,7 @@ pub enum TrackOptimizer {
 impl Default for TrackingConfig {
     fn default() -> Self {
         Self {
-            iterations: 40,
+            iterations: 100,
             lr_rotation: 4e-4,
             lr_translation: 2e-3,
             weight_depth: 1.0,
@@ -735,7 +740,7 @@ mod tests {
     fn defaults_are_the_spec_constants() {
         let c = SlamConfig::default();
         c.validate().unwrap();
-        assert_eq!(c.tracking.iterations, 40);
+        assert_eq!(c.tracking.iterations, 100);
         assert_eq!(c.mapping.every, 12);
         assert_eq!(c.mapping.new_content_trigger, 0.35);
         assert_eq!(c.mapping.iterations, 45);
