@@ -465,7 +465,6 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<Checkpoint> {
         int("next_frame")?,
         int("last_mapped")?,
     );
-
     let skipped: Vec<SkippedFrame> =
         serde_json::from_str::<Vec<serde_json::Value>>(get("skipped")?)
             .map_err(|e| bad(format!("metadata `skipped`: {e}")))?

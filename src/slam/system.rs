@@ -495,13 +495,12 @@ impl System {
             .filter(|tr| tr.pixels > 0)
             .map(|tr| tr.loss / tr.pixels as f64);
         let mapped = seeding || self.mapping_due(t, res.tracking.as_ref(), residual);
-        if mapped {
-            self.last_mapped = t;
-            self.residual_reference = None;
-        } else if self.residual_reference.is_none() {
+        if !mapped && self.residual_reference.is_none() {
             self.residual_reference = residual;
         }
         if mapped {
+            self.last_mapped = t;
+            self.residual_reference = None;
             let (added, stats, pruned) = self.map_at(&current, !seeding)?;
             if !seeding {
                 res.added = added;

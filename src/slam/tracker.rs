@@ -362,8 +362,8 @@ fn normal_equations(
 /// (NaN marks a pixel outside a mask; `false` when none is shared). Summing
 /// over each pose's own mask instead would reward a step for the pixels it
 /// pushes out of the mask: near the edge of the map, where the mask shrinks
-/// as the camera leaves the mapped region, that is a bias of the same order
-/// as a step's real gain. Summed in pixel order (the same bits for any
+/// as the camera leaves the mapped region, that term can be of the order of
+/// a step's real gain. Summed in pixel order (the same bits for any
 /// thread count).
 fn lower_on_common(kept: &[f64], cand: &[f64]) -> bool {
     let (mut a, mut b, mut n) = (0.0f64, 0.0f64, 0usize);
@@ -590,9 +590,6 @@ mod gauss_newton_tests {
         (t, 0.4 + 0.3 * p.x - 0.2 * p.y + 0.1 * p.z)
     }
 
-    /// The fixed-surface pose Jacobian against central finite differences of
-    /// the exact depth and colour of a tilted, textured plane, per tangent
-    /// direction, at pixels across the image.
     /// A candidate that drops a high-loss pixel from its mask has the lower
     /// own-mask sum but is worse where both poses see the map; it is judged
     /// on the shared pixels only, and an empty intersection is never better.
@@ -611,6 +608,9 @@ mod gauss_newton_tests {
         assert!(!lower_on_common(&[1.0, nan], &[nan, 0.0]));
     }
 
+    /// The fixed-surface pose Jacobian against central finite differences of
+    /// the exact depth and colour of a tilted, textured plane, per tangent
+    /// direction, at pixels across the image.
     #[test]
     fn pixel_jacobian_matches_finite_differences() {
         let intr = Intrinsics::new(220.0, 210.0, 159.5, 119.5, 320, 240).unwrap();
